@@ -1,0 +1,3 @@
+"""HiSC4D desktop refiner."""
+
+__version__ = "0.1.0"

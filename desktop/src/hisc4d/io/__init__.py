@@ -1,0 +1,1 @@
+"""Readers and writers of the project's inputs and outputs."""
