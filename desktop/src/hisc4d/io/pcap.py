@@ -83,15 +83,49 @@ class PcapStats:
     fragments: ReassemblyStats = field(default_factory=ReassemblyStats)
 
 
-def _open_reader(fh, path):
-    try:
-        return dpkt.pcap.Reader(fh)
-    except (ValueError, dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError):
-        fh.seek(0)
+_PCAP_MAGICS = {  # magic -> (byte order, ticks per second)
+    0xA1B2C3D4: ("<", 1_000_000),
+    0xA1B23C4D: ("<", 1_000_000_000),
+    0xD4C3B2A1: (">", 1_000_000),
+    0x4D3CB2A1: (">", 1_000_000_000),
+}
+
+
+def _classic_records(fh, path, order: str, ticks: int, stats) -> Iterator[tuple[int, bytes]]:
+    """Records of a classic pcap; a record cut short is damage, not a short packet (dpkt would hide it)."""
+    while True:
+        head = fh.read(16)
+        if not head:
+            return
+        if len(head) < 16:
+            raise file_error(path, f"damaged after record {stats.records}: the file ends inside a record header")
+        sec, frac, caplen, _ = struct.unpack(order + "IIII", head)
+        if caplen > 0x40000:
+            raise file_error(path, f"damaged after record {stats.records}: record claims {caplen} bytes")
+        buf = fh.read(caplen)
+        if len(buf) < caplen:
+            raise file_error(path, f"damaged after record {stats.records}: the file ends inside a record "
+                                   f"({len(buf)} of {caplen} bytes)")
+        yield sec * 1_000_000_000 + frac * (1_000_000_000 // ticks), buf
+
+
+def _open_pcapng(fh, path):
     try:
         return dpkt.pcapng.Reader(fh)
     except (ValueError, dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError) as exc:
-        raise file_error(path, f"not a readable pcap or pcapng file ({exc})") from None
+        raise file_error(path, f"not a readable pcapng file ({exc})") from None
+
+
+def _pcapng_records(reader, path) -> Iterator[tuple[int, bytes]]:
+    records = iter(reader)
+    while True:
+        try:
+            ts, buf = next(records)
+        except StopIteration:
+            return
+        except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
+            raise file_error(path, f"damaged pcapng block ({exc})") from None
+        yield _to_ns(ts), buf
 
 
 class PcapReader:
@@ -106,8 +140,22 @@ class PcapReader:
             self._fh = open(self.path, "rb")
         except OSError as exc:
             raise file_error(self.path, f"cannot be opened ({exc.strerror})") from None
-        self._reader = _open_reader(self._fh, self.path)
-        self._linktype = self._reader.datalink()
+        head = self._fh.read(24)
+        magic = struct.unpack("<I", head[:4])[0] if len(head) >= 4 else None
+        self._fh.seek(0)
+        if magic in _PCAP_MAGICS:
+            if len(head) < 24:
+                raise file_error(self.path, "damaged: the pcap file header is cut short")
+            order, ticks = _PCAP_MAGICS[magic]
+            self._linktype = struct.unpack(order + "I", head[20:24])[0] & 0x0FFFFFFF
+            self._fh.seek(24)
+            self._records = _classic_records(self._fh, self.path, order, ticks, self.stats)
+        elif magic == 0x0A0D0D0A:
+            reader = _open_pcapng(self._fh, self.path)
+            self._linktype = reader.datalink()
+            self._records = _pcapng_records(reader, self.path)
+        else:
+            raise file_error(self.path, "not a pcap or pcapng file")
 
     def close(self) -> None:
         self._fh.close()
@@ -119,16 +167,8 @@ class PcapReader:
         self.close()
 
     def __iter__(self) -> Iterator[Datagram]:
-        records = iter(self._reader)
-        while True:
-            try:
-                ts, buf = next(records)
-            except StopIteration:
-                break
-            except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
-                raise file_error(self.path, f"damaged after record {self.stats.records} ({exc})") from None
+        for time_ns, buf in self._records:
             self.stats.records += 1
-            time_ns = _to_ns(ts)
             dgram = self._parse_record(buf, time_ns)
             if dgram is not None:
                 self.stats.udp_datagrams += 1
@@ -204,3 +244,40 @@ def _to_ns(ts) -> int:
 
 def _be16(b: bytes, off: int) -> int:
     return (b[off] << 8) | b[off + 1]
+
+
+class PcapWriter:
+    """Writes UDP datagrams as Ethernet/IPv4 records; `mtu` splits large ones into IP fragments as a
+    tcpdump capture of a real sensor holds them."""
+
+    def __init__(self, path: str | Path, mtu: int | None = None, src_ip: str = "169.254.0.2",
+                 dst_ip: str = "169.254.0.1"):
+        self.path = Path(path)
+        self._fh = open(self.path, "wb")
+        self._writer = dpkt.pcap.Writer(self._fh, snaplen=65535, linktype=dpkt.pcap.DLT_EN10MB, nano=True)
+        self.mtu = mtu
+        self._src = bytes(int(x) for x in src_ip.split("."))
+        self._dst = bytes(int(x) for x in dst_ip.split("."))
+        self._ip_id = 0
+
+    def write(self, time_ns: int, src_port: int, dst_port: int, payload: bytes) -> None:
+        udp = struct.pack(">HHHH", src_port, dst_port, 8 + len(payload), 0) + payload
+        self._ip_id = (self._ip_id + 1) & 0xFFFF
+        step = len(udp) if self.mtu is None else (self.mtu - 20) // 8 * 8
+        for offset in range(0, len(udp), step):
+            chunk = udp[offset : offset + step]
+            more = offset + step < len(udp)
+            flags = (0x2000 if more else 0) | (offset // 8)
+            header = struct.pack(">BBHHHBBH4s4s", 0x45, 0, 20 + len(chunk), self._ip_id, flags, 64, _UDP, 0,
+                                 self._src, self._dst)
+            frame = b"\x00\x00\x00\x00\x00\x01" + b"\x00\x00\x00\x00\x00\x02" + b"\x08\x00" + header + chunk
+            self._writer.writepkt_time(frame, Decimal(time_ns) / Decimal(1_000_000_000))
+
+    def close(self) -> None:
+        self._writer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
