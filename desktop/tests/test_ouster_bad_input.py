@@ -119,7 +119,7 @@ def test_tcpdump_fragments_in_the_real_recordings():
     with PcapReader(PCAPS / "duplicate_id.pcap") as r:
         got = list(r)
         assert [len(d.payload) for d in got] == [8448]
-        assert r.stats.fragments.overlapping == 1  # a stale first fragment, replaced by the real one
+        assert r.stats.fragments.expired == 1  # a stale first fragment 88 s before the real datagram
 
 
 def test_pcapng_decodes_like_pcap(tmp_path):
@@ -135,3 +135,14 @@ def test_pcapng_decodes_like_pcap(tmp_path):
     assert [f.frame_id for f in a.frames] == [f.frame_id for f in b.frames]
     assert all(np.array_equal(x.range, y.range) for x, y in zip(a.frames, b.frames))
     assert np.array_equal(a.imu.ts, b.imu.ts)
+
+
+def test_stale_fragment_with_a_reused_ip_id_is_given_up():
+    from hisc4d.io.pcap import Ipv4Reassembler
+
+    r = Ipv4Reassembler()
+    old, new = bytes(range(200)) * 15, bytes(reversed(range(200))) * 15
+    assert r.add("k", 0, old[:1480], True, time_ns=0) is None
+    assert r.add("k", 1480, new[1480:], False, time_ns=5_000_000_000) is None  # the same id 5 s later
+    assert r.add("k", 0, new[:1480], True, time_ns=5_000_000_100) == new
+    assert r.stats.expired == 1

@@ -1,11 +1,28 @@
 pkg_check_modules(LZMA REQUIRED IMPORTED_TARGET liblzma)
+find_package(ZLIB REQUIRED)
 
 add_library(hisc_device STATIC
   io/ip_reassembly.cpp
-  io/pcap_reader.cpp
+  io/lcm_log_reader.cpp
   io/npy_writer.cpp
+  io/npz_reader.cpp
+  io/pcap_reader.cpp
   ouster/crc64.cpp
+  ouster/data_format.cpp
+  ouster/decoder.cpp
+  ouster/frame_assembler.cpp
+  ouster/imu_packet.cpp
+  ouster/json_fields.cpp
+  ouster/lidar_packet.cpp
+  ouster/metadata.cpp
+  ouster/packet_check.cpp
+  ouster/packet_format.cpp
+  ouster/packet_source.cpp
+  ouster/profile.cpp
+  ouster/xyz_lut.cpp
 )
+# Points must equal ouster-sdk's bit for bit: no fused multiply-add.
+set_source_files_properties(ouster/xyz_lut.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(hisc_device PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hisc_device PUBLIC
-  hisc_lcmtypes Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::PCAP PkgConfig::LZMA)
+  hisc_lcmtypes Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::PCAP PkgConfig::LZMA ZLIB::ZLIB)

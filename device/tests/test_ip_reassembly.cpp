@@ -53,3 +53,22 @@ TEST(Ipv4Reassembly, LostFragmentExpiresWithoutUnboundedMemory) {
   r.flush();
   EXPECT_EQ(r.stats().expired, 10u);
 }
+
+TEST(Ipv4Reassembly, StaleFragmentIsNotGluedToANewDatagram) {
+  const Bytes old_payload = payload(3000);
+  Bytes fresh = payload(3000);
+  fresh[5] ^= 0xff;
+  Ipv4Reassembler r;
+  auto stale = piece(old_payload, 7, 0, 1480, true);
+  stale.time_ns = 0;
+  EXPECT_FALSE(r.add(stale));
+  auto tail = piece(fresh, 7, 1480, 1520, false);
+  tail.time_ns = 5'000'000'000;  // the same IP id five seconds later: a new datagram
+  EXPECT_FALSE(r.add(tail));
+  auto head = piece(fresh, 7, 0, 1480, true);
+  head.time_ns = 5'000'000'100;
+  auto whole = r.add(head);
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(*whole, fresh);
+  EXPECT_EQ(r.stats().expired, 1u);
+}

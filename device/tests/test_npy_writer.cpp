@@ -5,6 +5,7 @@
 #include <iterator>
 
 #include "io/npy_writer.hpp"
+#include "io/npz_reader.hpp"
 
 namespace {
 std::string slurp(const std::string& path) {
@@ -31,5 +32,17 @@ TEST(NpyWriter, OneDimensionalShapeHasTrailingComma) {
   const std::string path = testing::TempDir() + "/b.npy";
   hisc::io::write_npy<double>(path, {0}, {});
   EXPECT_NE(slurp(path).find("'shape': (0,)"), std::string::npos);
+  std::remove(path.c_str());
+}
+
+TEST(NpyWriter, BoolArraysReadBack) {
+  const std::string path = testing::TempDir() + "c.npy";
+  hisc::io::write_npy_bool(path, {3}, {true, false, true});
+  const auto a = hisc::io::read_npy(path);
+  EXPECT_EQ(a.descr, "|b1");
+  EXPECT_EQ(a.shape, std::vector<size_t>{3});
+  EXPECT_EQ(a.data, (hisc::io::Bytes{1, 0, 1}));
+  hisc::io::write_npy_string(path, "1024x10");
+  EXPECT_EQ(hisc::io::read_npy(path).text(), "1024x10");
   std::remove(path.c_str());
 }

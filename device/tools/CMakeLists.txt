@@ -1,0 +1,2 @@
+add_executable(hisc-ouster-dump hisc_ouster_dump.cpp)
+target_link_libraries(hisc-ouster-dump PRIVATE hisc_device CLI11::CLI11)

@@ -30,7 +30,13 @@ std::optional<Bytes> Ipv4Reassembler::add(const Ipv4Fragment& f) {
   const Key key{f.src, f.dst, f.id, f.protocol};
   auto [it, inserted] = pending_.try_emplace(key);
   Pending& p = it->second;
+  if (!inserted && f.time_ns - p.last_time_ns > timeout_ns_) {
+    p = Pending{};
+    ++stats_.expired;
+    inserted = true;
+  }
   if (inserted) p.order = counter_++;
+  p.last_time_ns = f.time_ns;
   auto& piece = p.pieces[f.offset];
   if (!piece.empty() && (piece.size() != f.size || !std::equal(piece.begin(), piece.end(), f.data)))
     ++stats_.overlapping;

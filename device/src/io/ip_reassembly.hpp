@@ -18,6 +18,7 @@ struct Ipv4Fragment {
   bool more_fragments = false;
   const uint8_t* data = nullptr;
   size_t size = 0;
+  int64_t time_ns = 0;       // capture time
 };
 
 struct ReassemblyStats {
@@ -28,7 +29,10 @@ struct ReassemblyStats {
 
 class Ipv4Reassembler {
  public:
-  explicit Ipv4Reassembler(size_t max_pending = 64) : max_pending_(max_pending) {}
+  // A datagram whose fragments span more than `timeout_ns` of capture time is given up: a stale fragment
+  // with a reused IP id must not be glued to a new datagram.
+  explicit Ipv4Reassembler(size_t max_pending = 64, int64_t timeout_ns = 2'000'000'000)
+      : max_pending_(max_pending), timeout_ns_(timeout_ns) {}
   // Adds one fragment; returns the whole IP payload once every byte has arrived.
   std::optional<Bytes> add(const Ipv4Fragment& fragment);
   // Everything still pending is lost: counts it as expired.
@@ -41,8 +45,10 @@ class Ipv4Reassembler {
     std::map<uint32_t, Bytes> pieces;  // offset -> bytes
     std::optional<uint32_t> total;     // known once the last fragment arrived
     uint64_t order = 0;
+    int64_t last_time_ns = 0;
   };
   size_t max_pending_;
+  int64_t timeout_ns_;
   uint64_t counter_ = 0;
   std::map<Key, Pending> pending_;
   ReassemblyStats stats_;

@@ -30,6 +30,11 @@ void write_npy_raw(const std::string& path, const char* descr, const std::vector
   if (!f) throw file_error(path, "write failed");
 }
 
+void write_npy_bool(const std::string& path, const std::vector<size_t>& shape, const std::vector<bool>& values) {
+  const std::vector<uint8_t> bytes(values.begin(), values.end());
+  write_npy_raw(path, "|b1", shape, bytes.data(), bytes.size());
+}
+
 void write_npy_string(const std::string& path, const std::string& text) {
   // numpy stores str as UCS-4: one little-endian uint32 per character.
   std::vector<uint32_t> ucs4(text.begin(), text.end());

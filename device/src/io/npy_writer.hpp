@@ -24,6 +24,9 @@ void write_npy(const std::string& path, const std::vector<size_t>& shape, const 
   write_npy_raw(path, NpyType<T>::descr, shape, values.data(), values.size() * sizeof(T));
 }
 
+// numpy bool ('|b1'): one byte per value. std::vector<bool> packs bits, so it gets its own writer.
+void write_npy_bool(const std::string& path, const std::vector<size_t>& shape, const std::vector<bool>& values);
+
 // A 0-d array of unicode text, as numpy saves a Python str.
 void write_npy_string(const std::string& path, const std::string& ascii_text);
 

@@ -108,6 +108,7 @@ bool PcapReader::parse_ip(const uint8_t* d, size_t n, int64_t t, Datagram& out) 
   f.more_fragments = more;
   f.data = d + ihl;
   f.size = len;
+  f.time_ns = t;
   auto whole = reassembler_.add(f);
   if (!whole) return false;
   return emit_udp(whole->data(), whole->size(), t, out);

@@ -29,6 +29,13 @@ def add_parser(sub) -> None:
     d.add_argument("-o", "--output", type=Path, required=True, help="the .npz to write")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(run=run_dump)
+    pl = verbs.add_parser("plot", help="picture of one frame: range image and top view (PNG)",
+                          description="Decode INPUT and draw its first complete frame (or the frame given).")
+    pl.add_argument("input", type=Path, help="pcap, pcapng or LCM log")
+    pl.add_argument("--meta", type=Path, help="sensor metadata JSON (default: the log's own, or INPUT.json)")
+    pl.add_argument("--frame", type=int, help="frame id to draw (default: the first complete frame)")
+    pl.add_argument("-o", "--output", type=Path, required=True, help="the .png to write")
+    pl.set_defaults(run=run_plot)
 
 
 def dump_arrays(result: DecodeResult) -> dict[str, np.ndarray]:
@@ -69,4 +76,22 @@ def run_dump(args: argparse.Namespace) -> int:
     print(f"{path}: {stats.summary()}; wrote {args.output}")
     if stats.damage:
         print(f"hisc4d: warning: {stats.damage}", file=sys.stderr)
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from hisc4d.viz.ouster import plot_frame
+
+    result = decode(args.input, args.meta)
+    frames = result.frames
+    if args.frame is not None:
+        frames = [f for f in frames if f.frame_id == args.frame]
+        if not frames:
+            raise file_error(args.input, f"no frame {args.frame}")
+    if not frames:
+        raise file_error(args.input, "no lidar frame to draw")
+    frame = next((f for f in frames if f.complete), frames[0])
+    xyz = cartesian(frame.range, make_xyz_lut(result.info))
+    plot_frame(result.info, frame, xyz, args.output, args.input.name)
+    print(f"{args.input}: frame {frame.frame_id} drawn to {args.output}")
     return 0

@@ -11,3 +11,4 @@ class Datagram:
     src_port: int
     dst_port: int
     payload: bytes
+    stream: str | None = None  # "lidar" / "imu" when the source already knows (an LCM log's channel)

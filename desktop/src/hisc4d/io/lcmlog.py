@@ -41,7 +41,7 @@ class LcmLogReader:
             try:
                 ev = self._log.read_next_event()
             except (OSError, ValueError) as exc:
-                self.damage = f"damaged after event {self.events_read} ({exc})"
+                self.damage = f"{self.path}: damaged after event {self.events_read} ({exc})"
                 break
             if ev is None:
                 break
@@ -50,7 +50,7 @@ class LcmLogReader:
             yield LogEvent(ev.eventnum, ev.timestamp, ev.channel, ev.data)
         if last_end < self.size and self.damage is None:
             self.damage = (
-                f"truncated or damaged after event {self.events_read} "
+                f"{self.path}: truncated or damaged after event {self.events_read} "
                 f"(byte {last_end} of {self.size}); the events before it were read"
             )
 

@@ -30,13 +30,23 @@ class ReassemblyStats:
 class Ipv4Reassembler:
     """Collects fragments per (src, dst, id, protocol); bounded so lost fragments cannot grow memory."""
 
-    def __init__(self, max_pending: int = 64):
+    def __init__(self, max_pending: int = 64, timeout_ns: int = 2_000_000_000):
+        # A datagram whose fragments span more than timeout_ns of capture time is given up: a stale fragment
+        # with a reused IP id must not be glued to a new datagram.
         self.max_pending = max_pending
+        self.timeout_ns = timeout_ns
         self._pending: OrderedDict[tuple, dict] = OrderedDict()
         self.stats = ReassemblyStats()
 
-    def add(self, key: tuple, offset: int, data: bytes, more: bool) -> bytes | None:
-        entry = self._pending.setdefault(key, {"pieces": {}, "total": None})
+    def add(self, key: tuple, offset: int, data: bytes, more: bool, time_ns: int = 0) -> bytes | None:
+        entry = self._pending.get(key)
+        if entry is not None and time_ns - entry["time"] > self.timeout_ns:
+            del self._pending[key]
+            self.stats.expired += 1
+            entry = None
+        if entry is None:
+            entry = self._pending[key] = {"pieces": {}, "total": None, "time": time_ns}
+        entry["time"] = time_ns
         old = entry["pieces"].get(offset)
         if old is not None and old != data:
             self.stats.overlapping += 1
@@ -221,7 +231,7 @@ class PcapReader:
         if not more and offset == 0:
             return self._udp(body, time_ns)
         key = (d[12:16], d[16:20], _be16(d, 4), d[9])
-        whole = self._reassembler.add(key, offset, body, more)
+        whole = self._reassembler.add(key, offset, body, more, time_ns)
         return None if whole is None else self._udp(whole, time_ns)
 
     def _udp(self, d: bytes, time_ns: int) -> Datagram | None:

@@ -47,16 +47,15 @@ class _OpenFrame:
     slots: set = field(default_factory=set)
 
 
-def expected_packets(info: SensorInfo) -> int:
-    """Packets per frame that the column window covers (it may wrap past the last column)."""
+def window_slots(info: SensorInfo) -> frozenset[int]:
+    """The packet slots (first column // columns per packet) that the column window covers; a window whose
+    last column is before its first wraps past column 0."""
     if info.lidar_profile == "OFF":
-        return 0
+        return frozenset()
     cpp, (first, last) = info.columns_per_packet, info.column_window
-    start, end = first // cpp, last // cpp
-    if last >= first:
-        return end - start + 1
     slots = -(-info.columns_per_frame // cpp)
-    return slots if start == end else slots - start + 1 + end
+    a, b = first // cpp, last // cpp
+    return frozenset(s for s in range(slots) if (a <= s <= b if last >= first else s >= a or s <= b))
 
 
 def _field_values(pixels: np.ndarray, f: Field) -> np.ndarray:
@@ -111,12 +110,11 @@ class FrameAssembler:
 
     def __init__(self, info: SensorInfo, fmt: PacketFormat, reorder_window: int = REORDER_WINDOW):
         self.info, self.fmt = info, fmt
-        self.expected = expected_packets(info)
+        self.window = window_slots(info)
         self.reorder_window = reorder_window
         self.stats = AssemblyStats()
         self._current: _OpenFrame | None = None
         self._next: _OpenFrame | None = None
-        self._newer = 0
         self._last_emitted: int | None = None
 
     def add(self, packet: bytes) -> list[LidarFrame]:
@@ -135,15 +133,19 @@ class FrameAssembler:
             self._put(self._current, packet)
             return self._emit(complete=True) if self._is_complete(self._current) else []
         if self._next is not None and self._next.frame_id != fid:
+            # A second newer frame: the current one is given up; the newcomer takes its place in the order.
             if fmt.frame_id_diff(self._next.frame_id, fid) < 0:
-                self.stats.late += 1  # between the two open frames: the older one is already overtaken
-                return []
-            return self._emit(complete=False) + self.add(packet)  # a third frame began: give up the oldest
+                frames = self._emit(complete=False, keep_next=True)
+                self._current = _OpenFrame(fid)
+                self._put(self._current, packet)
+                return frames + (self._emit(complete=True) if self._is_complete(self._current) else [])
+            return self._emit(complete=False) + self.add(packet)
         if self._next is None:
             self._next = _OpenFrame(fid)
         self._put(self._next, packet)
-        self._newer += 1
-        return self._emit(complete=False) if self._newer >= self.reorder_window else []
+        if len(self._next.packets) >= self.reorder_window or self._is_complete(self._next):
+            return self._emit(complete=False)
+        return []
 
     def flush(self) -> list[LidarFrame]:
         out = []
@@ -152,19 +154,26 @@ class FrameAssembler:
         return out
 
     def _put(self, frame: _OpenFrame, packet: bytes) -> None:
-        slot = self.fmt.first_measurement_id(packet) // self.fmt.columns_per_packet
+        frame.packets.append(packet)
+        first = self.fmt.first_measurement_id(packet)
+        if first >= self.info.columns_per_frame:
+            return  # outside the frame: it fills no slot
+        slot = first // self.fmt.columns_per_packet
         if slot in frame.slots:
             self.stats.duplicate += 1
         frame.slots.add(slot)
-        frame.packets.append(packet)
 
     def _is_complete(self, frame: _OpenFrame) -> bool:
-        return len(frame.slots) >= self.expected
+        return self.window <= frame.slots
 
-    def _emit(self, complete: bool) -> list[LidarFrame]:
-        """Emits the current frame; the waiting one moves up, and goes too if it is already whole."""
+    def _emit(self, complete: bool, keep_next: bool = False) -> list[LidarFrame]:
+        """Emits the current frame; the waiting one moves up (unless kept waiting), and goes too if it is
+        already whole."""
         cur = self._current
-        self._current, self._next, self._newer = self._next, None, 0
+        if keep_next:
+            self._current = None
+        else:
+            self._current, self._next = self._next, None
         self._last_emitted = cur.frame_id
         self.stats.frames += 1
         self.stats.partial += not complete

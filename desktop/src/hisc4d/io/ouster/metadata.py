@@ -226,6 +226,8 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
     serial_text = si.text("prod_sn", "") if not isinstance(si.obj.get("prod_sn"), int) else str(si.obj["prod_sn"])
     serial = int(serial_text) if serial_text.isdigit() else 0
     init_id = si.number("initialization_id", 0, integer=True)
+    if not 0 <= init_id < 1 << 24:
+        raise si.fail("initialization_id", f"{init_id} does not fit the packets' 24 bits")
     firmware = _firmware(si.text("image_rev", ""), si.text("build_rev", ""))
 
     mode = cp.text("lidar_mode", "")
@@ -287,6 +289,8 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
     ports = {}
     for key in ("udp_port_lidar", "udp_port_imu"):
         ports[key] = cp.number(key, integer=True) if cp.has(key) else None
+        if ports[key] is not None and not 0 <= ports[key] <= 65535:
+            raise cp.fail(key, f"{ports[key]} is not a UDP port")
     if ports["udp_port_lidar"] == 0 or cp.obj.get("udp_dest") == "":
         lidar_profile = "OFF"
 

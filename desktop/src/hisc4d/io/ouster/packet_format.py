@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hisc4d.errors import file_error
 from hisc4d.io.ouster.metadata import SensorInfo
 
 
@@ -83,7 +84,8 @@ class PacketFormat:
     imu_measurements: int
     fields: dict
     max_frame_id: int
-    has_crc: bool
+    lidar_has_crc: bool
+    imu_has_crc: bool
 
     # Header accessors take the packet as bytes.
     def frame_id(self, p: bytes) -> int:
@@ -128,6 +130,9 @@ def make_packet_format(info: SensorInfo) -> PacketFormat:
     pkt_footer = 0 if legacy else PACKET_FOOTER
     column_size = col_header + h * profile.pixel_size + col_footer
     lidar_size = 0 if info.lidar_profile == "OFF" else pkt_header + cpp * column_size + pkt_footer
+    if lidar_size > 65535:
+        raise file_error(info.source, f"a {info.lidar_profile} packet of {h} beams x {cpp} columns is {lidar_size} "
+                                      "bytes, more than a UDP datagram holds")
     if info.imu_profile == "LEGACY":
         imu_size, imu_n = LEGACY_IMU_SIZE, 1
     elif info.imu_profile == "ACCEL32_GYRO32_NMEA":
@@ -153,5 +158,7 @@ def make_packet_format(info: SensorInfo) -> PacketFormat:
         imu_measurements=imu_n,
         fields=profile.fields,
         max_frame_id=0xFFFFFFFF if fusa else 0xFFFF,
-        has_crc=not legacy and not fusa and info.firmware[0] >= 3,
+        # Firmware 3 writes a CRC into every packet with the standard 32-byte header and footer.
+        lidar_has_crc=info.lidar_profile not in ("LEGACY", "OFF") and not fusa and info.firmware[0] >= 3,
+        imu_has_crc=info.imu_profile == "ACCEL32_GYRO32_NMEA" and not fusa and info.firmware[0] >= 3,
     )

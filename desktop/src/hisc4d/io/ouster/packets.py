@@ -32,7 +32,7 @@ class Reject(str, Enum):
 
 
 def check_packet(p: bytes, size: int, fmt: PacketFormat, info: SensorInfo, packet_type: int,
-                 legacy: bool) -> Reject | None:
+                 legacy: bool, has_crc: bool) -> Reject | None:
     """Why the datagram is not a good packet of this stream, or None when it is."""
     if len(p) < size:
         return Reject.TRUNCATED
@@ -48,7 +48,7 @@ def check_packet(p: bytes, size: int, fmt: PacketFormat, info: SensorInfo, packe
     sn = fmt.serial(p)
     if info.serial and sn and sn != info.serial:
         return Reject.WRONG_SERIAL
-    if fmt.has_crc:
+    if has_crc:
         stored = int.from_bytes(p[-8:], "little")
         if stored not in CRC_PLACEHOLDERS and stored != crc64(p[:-8]):
             return Reject.BAD_CRC
@@ -56,11 +56,12 @@ def check_packet(p: bytes, size: int, fmt: PacketFormat, info: SensorInfo, packe
 
 
 def check_lidar(p: bytes, fmt: PacketFormat, info: SensorInfo) -> Reject | None:
-    return check_packet(p, fmt.lidar_packet_size, fmt, info, PACKET_TYPE_LIDAR, fmt.legacy)
+    return check_packet(p, fmt.lidar_packet_size, fmt, info, PACKET_TYPE_LIDAR, fmt.legacy, fmt.lidar_has_crc)
 
 
 def check_imu(p: bytes, fmt: PacketFormat, info: SensorInfo) -> Reject | None:
-    return check_packet(p, fmt.imu_packet_size, fmt, info, PACKET_TYPE_IMU, fmt.imu_profile == "LEGACY")
+    return check_packet(p, fmt.imu_packet_size, fmt, info, PACKET_TYPE_IMU, fmt.imu_profile == "LEGACY",
+                        fmt.imu_has_crc)
 
 
 def imu_samples(p: bytes, fmt: PacketFormat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -5,8 +5,9 @@
 
 from __future__ import annotations
 
+import struct
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,8 +69,13 @@ def lcm_datagrams(reader: LcmLogReader) -> Iterator[Datagram]:
 
     for ev in reader:
         if ev.channel in CHANNELS:
-            m = raw_packet_t.decode(ev.data)
-            yield Datagram(time_ns=m.host_real_ns, src_port=0, dst_port=m.port, payload=bytes(m.data))
+            try:
+                m = raw_packet_t.decode(ev.data)
+            except (ValueError, struct.error) as exc:
+                raise file_error(reader.path, f"event {reader.events_read} on {ev.channel} is not a raw_packet_t "
+                                              f"({exc})") from None
+            yield Datagram(time_ns=m.host_real_ns, src_port=0, dst_port=m.port, payload=bytes(m.data),
+                           stream="lidar" if ev.channel == CHANNELS[0] else "imu")
 
 
 def lcm_metadata(path: Path) -> SensorInfo:
@@ -93,6 +99,8 @@ class StreamClassifier:
     def __call__(self, d: Datagram) -> str | None:
         lidar_on = self.info.lidar_profile != "OFF"
         imu_on = self.info.imu_profile != "OFF"
+        if d.stream is not None:
+            return d.stream if (lidar_on if d.stream == "lidar" else imu_on) else None
         if not self.by_port:
             if lidar_on and len(d.payload) == self.fmt.lidar_packet_size:
                 return "lidar"
@@ -116,16 +124,12 @@ def open_datagrams(path: Path) -> tuple[Iterator[Datagram], Callable[[], str | N
     return iter(PcapReader(path)), lambda: None
 
 
-def iter_decode(path: str | Path, info: SensorInfo, stats: DecodeStats | None = None,
-                progress: Callable[[int], None] | None = None) -> Iterator[LidarFrame | ImuBatch]:
-    """Frames and IMU batches in arrival order. A damaged input stops the stream after everything before the
-    damage and is recorded in `stats.damage`."""
-    path = Path(path)
-    stats = stats if stats is not None else DecodeStats()
+def iter_decode_datagrams(datagrams: Iterable[Datagram], info: SensorInfo, stats: DecodeStats,
+                          progress: Callable[[int], None] | None = None) -> Iterator[LidarFrame | ImuBatch]:
+    """Frames and IMU batches, in arrival order, from datagrams of any origin (file, socket, log)."""
     fmt = make_packet_format(info)
     classify = StreamClassifier(info, fmt)
     assembler = FrameAssembler(info, fmt)
-    datagrams, damage = open_datagrams(path)
     try:
         for d in datagrams:
             stats.datagrams += 1
@@ -146,15 +150,33 @@ def iter_decode(path: str | Path, info: SensorInfo, stats: DecodeStats | None = 
             else:
                 stats.imu_packets += 1
                 yield ImuBatch(*imu_samples(p, fmt))
-    except HiscError as exc:
-        stats.damage = str(exc)
+    finally:
+        # Whatever ends the input (its end or damage), the frames still open are not lost.
+        pending = assembler.flush()
+        stats.frames = assembler.stats.frames
+        stats.partial_frames = assembler.stats.partial
+        stats.late = assembler.stats.late
+        stats.duplicate = assembler.stats.duplicate
+    yield from pending
+
+
+def iter_decode(path: str | Path, info: SensorInfo, stats: DecodeStats | None = None,
+                progress: Callable[[int], None] | None = None) -> Iterator[LidarFrame | ImuBatch]:
+    """Frames and IMU batches of a file. A damaged input ends the stream after everything before the damage,
+    and `stats.damage` says what happened."""
+    path = Path(path)
+    stats = stats if stats is not None else DecodeStats()
+    datagrams, damage = open_datagrams(path)
+
+    def guarded() -> Iterator[Datagram]:
+        try:
+            yield from datagrams
+        except HiscError as exc:
+            stats.damage = str(exc)
+
+    yield from iter_decode_datagrams(guarded(), info, stats, progress)
     if stats.damage is None:
         stats.damage = damage()
-    yield from assembler.flush()
-    stats.frames = assembler.stats.frames
-    stats.partial_frames = assembler.stats.partial
-    stats.late = assembler.stats.late
-    stats.duplicate = assembler.stats.duplicate
 
 
 @dataclass
