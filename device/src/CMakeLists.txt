@@ -1,7 +1,5 @@
-pkg_check_modules(LZMA REQUIRED IMPORTED_TARGET liblzma)
-find_package(ZLIB REQUIRED)
 
-add_library(hisc_device STATIC
+set(hisc_device_sources
   io/ip_reassembly.cpp
   io/lcm_log_reader.cpp
   io/npy_writer.cpp
@@ -21,8 +19,15 @@ add_library(hisc_device STATIC
   ouster/profile.cpp
   ouster/xyz_lut.cpp
 )
+list(TRANSFORM hisc_device_sources PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+# The fuzz targets build the same sources again, instrumented.
+set(HISC_DEVICE_SOURCES ${hisc_device_sources} PARENT_SCOPE)
+
+add_library(hisc_device STATIC ${hisc_device_sources})
 # Points must equal ouster-sdk's bit for bit: no fused multiply-add.
 set_source_files_properties(ouster/xyz_lut.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(hisc_device PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hisc_device PUBLIC
+set(HISC_DEVICE_DEPS
   hisc_lcmtypes Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::PCAP PkgConfig::LZMA ZLIB::ZLIB)
+set(HISC_DEVICE_DEPS ${HISC_DEVICE_DEPS} PARENT_SCOPE)
+target_link_libraries(hisc_device PUBLIC ${HISC_DEVICE_DEPS})

@@ -224,10 +224,14 @@ TEST(OusterMetadata, ErrorsNameTheField) {
   flat["lidar_to_sensor_transform"].push_back(1);
   EXPECT_EQ(error_of(flat), "x.json: lidar_to_sensor_transform: needs 16 numbers (4x4 row-major), has 17");
   flat = lb_n3();
+  flat["data_format"]["pixels_per_column"] = 256;
+  flat["data_format"]["columns_per_packet"] = 64;
+  flat["data_format"]["pixel_shift_by_row"] = std::vector<int>(256, 0);
+  flat["beam_altitude_angles"] = std::vector<double>(256, 1.0);
+  flat["beam_azimuth_angles"] = std::vector<double>(256, 1.0);
+  EXPECT_EQ(error_of(flat), "x.json: data_format: lidar packets of 66368 bytes exceed the 65535 a UDP datagram holds");
   flat["data_format"]["pixels_per_column"] = 1100;
-  flat["beam_altitude_angles"] = std::vector<double>(1100, 1.0);
-  flat["beam_azimuth_angles"] = std::vector<double>(1100, 1.0);
-  EXPECT_EQ(error_of(flat), "x.json: data_format: lidar packets of 70656 bytes exceed the 65535 a UDP datagram holds");
+  EXPECT_EQ(error_of(flat), "x.json: data_format.pixels_per_column: 1100 is more than any sensor has (256)");
   EXPECT_EQ(error_of(std::string("{\"a\": ")), "x.json: (document): not valid JSON (at byte 7)");
   EXPECT_EQ(error_of(std::string("[1, 2]")), "x.json: (document): not a JSON object");
 }

@@ -57,11 +57,20 @@ ColumnWindow column_window(const Fields& format, int columns) {
   return {int((*v)[0]), int((*v)[1])};
 }
 
+// The sizes every Ouster sensor stays within: beyond them the file is damaged, not a bigger sensor.
+constexpr long long kMaxColumns = 4096, kMaxBeams = 256;
+
+long long bounded(const Fields& format, const std::string& key, long long max) {
+  const long long v = format.positive_integer(key);
+  if (v > max) format.fail(key, std::to_string(v) + " is more than any sensor has (" + std::to_string(max) + ")");
+  return v;
+}
+
 DataFormat format_from_object(const Fields& format) {
   DataFormat f;
-  f.columns_per_frame = int(format.positive_integer("columns_per_frame"));
-  f.pixels_per_column = int(format.positive_integer("pixels_per_column"));
-  f.columns_per_packet = int(format.positive_integer("columns_per_packet"));
+  f.columns_per_frame = int(bounded(format, "columns_per_frame", kMaxColumns));
+  f.pixels_per_column = int(bounded(format, "pixels_per_column", kMaxBeams));
+  f.columns_per_packet = int(bounded(format, "columns_per_packet", f.columns_per_frame));
   f.pixel_shift_by_row = pixel_shift(format, f.pixels_per_column);
   f.column_window = column_window(format, f.columns_per_frame);
   if (const auto p = format.text("udp_profile_lidar")) {

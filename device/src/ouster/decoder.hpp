@@ -35,6 +35,8 @@ class Decoder {
   // `stream`: the stream a log already named (its LCM channel); nullopt classifies by port or size.
   void add(const io::Datagram& datagram, std::optional<Stream> stream, Decoded& out);
   void finish(Decoded& out);
+  // A consumed frame's buffers, for the next frames (see FrameAssembler::recycle).
+  void recycle(LidarFrame&& frame) { assembler_.recycle(std::move(frame)); }
 
   const SensorInfo& info() const { return info_; }
   const PacketFormat& format() const { return format_; }

@@ -17,11 +17,26 @@ std::vector<bool> window_slots(const PacketFormat& f) {
 
 }  // namespace
 
-FrameAssembler::FrameAssembler(const PacketFormat& format) : format_(format), in_window_(window_slots(format)) {}
+FrameAssembler::FrameAssembler(const PacketFormat& format)
+    : format_(format),
+      in_window_(window_slots(format)),
+      tile_(size_t(format.columns_per_packet) * size_t(format.pixels_per_column)),
+      tile2_(format.layout.range2.present() ? tile_.size() : 0),
+      columns_(size_t(format.columns_per_packet)) {}
 
-FrameAssembler::Open FrameAssembler::open_frame(uint32_t frame_id) const {
+void FrameAssembler::recycle(LidarFrame&& frame) {
+  if (spare_.size() < 2) spare_.push_back(std::move(frame));
+}
+
+FrameAssembler::Open FrameAssembler::open_frame(uint32_t frame_id) {
   const size_t w = size_t(format_.columns_per_frame), h = size_t(format_.pixels_per_column);
   Open o;
+  if (!spare_.empty()) {
+    o.frame = std::move(spare_.back());  // assign() below refills its buffers in place
+    spare_.pop_back();
+    o.frame.packets = 0;
+    o.frame.complete = false;
+  }
   o.frame.frame_id = frame_id;
   o.frame.width = int(w);
   o.frame.height = int(h);
@@ -75,7 +90,11 @@ void FrameAssembler::fill(Open& open, const uint8_t* packet) {
     open.held[slot] = true;
   }
   ++f.packets;
-  const bool dual = !f.range2.empty();
+  // Columns are decoded into a column-major tile first, then written row by row: writing the row-major
+  // image column by column would touch a new page per pixel.
+  const size_t h = size_t(f.height), w = size_t(f.width);
+  int* columns = columns_.data();
+  int n = 0;
   for (int i = 0; i < format_.columns_per_packet; ++i) {
     const LidarColumn c = lidar_column(format_, packet, i);
     const int m = c.measurement_id;
@@ -83,10 +102,18 @@ void FrameAssembler::fill(Open& open, const uint8_t* packet) {
     f.timestamp[size_t(m)] = c.timestamp;
     f.measurement_id[size_t(m)] = c.measurement_id;
     f.status[size_t(m)] = c.status;
-    for (int r = 0; r < f.height; ++r) {
-      const size_t px = size_t(r) * size_t(f.width) + size_t(m);
-      f.range[px] = pixel_field(format_, format_.layout.range, c, r);
-      if (dual) f.range2[px] = pixel_field(format_, format_.layout.range2, c, r);
+    column_field(format_, format_.layout.range, c, &tile_[size_t(n) * h], 1);
+    if (!f.range2.empty()) column_field(format_, format_.layout.range2, c, &tile2_[size_t(n) * h], 1);
+    columns[n++] = m;
+  }
+  for (size_t r = 0; r < h; ++r) {
+    uint32_t* row = &f.range[r * w];
+    for (int k = 0; k < n; ++k) row[columns[k]] = tile_[size_t(k) * h + r];
+  }
+  if (!f.range2.empty()) {
+    for (size_t r = 0; r < h; ++r) {
+      uint32_t* row = &f.range2[r * w];
+      for (int k = 0; k < n; ++k) row[columns[k]] = tile2_[size_t(k) * h + r];
     }
   }
 }

@@ -37,6 +37,8 @@ class FrameAssembler {
   void add(const uint8_t* packet, std::vector<LidarFrame>& out);
   // End of input: every open frame is emitted as partial.
   void finish(std::vector<LidarFrame>& out);
+  // Hands a consumed frame back so that its buffers are reused (a long capture then allocates nothing).
+  void recycle(LidarFrame&& frame);
   const AssemblyStats& stats() const { return stats_; }
 
  private:
@@ -45,7 +47,7 @@ class FrameAssembler {
     std::vector<bool> held;  // per packet slot
     int missing = 0;         // window slots not yet held
   };
-  Open open_frame(uint32_t frame_id) const;
+  Open open_frame(uint32_t frame_id);
   Open* frame_for(uint32_t frame_id, std::vector<LidarFrame>& out);
   void fill(Open& open, const uint8_t* packet);
   void emit_current(std::vector<LidarFrame>& out);
@@ -56,6 +58,9 @@ class FrameAssembler {
   std::optional<Open> current_;  // the oldest open frame
   std::optional<Open> pending_;  // the one newer frame filled while current_ waits
   std::optional<uint32_t> last_emitted_;
+  std::vector<LidarFrame> spare_;  // recycled frames, at most two
+  std::vector<uint32_t> tile_, tile2_;  // one packet's ranges, column-major
+  std::vector<int> columns_;            // their measurement ids
   AssemblyStats stats_;
 };
 

@@ -1,5 +1,7 @@
 #include "ouster/json_fields.hpp"
 
+#include <climits>
+
 #include <cmath>
 #include <cstdlib>
 
@@ -24,16 +26,23 @@ void Fields::fail(const std::string& key, const std::string& what) const {
 std::optional<long long> Fields::integer(const std::string& key) const {
   const Json* v = find(key);
   if (!v) return std::nullopt;
+  if (v->is_number_unsigned() && v->get<unsigned long long>() > (unsigned long long)LLONG_MAX)
+    fail(key, "out of range");
   if (v->is_number_integer()) return v->get<long long>();
   // A writer may print an integer as 10.0; anything with a fraction is wrong.
-  if (v->is_number_float() && std::floor(v->get<double>()) == v->get<double>()) return (long long)v->get<double>();
+  if (v->is_number_float()) {
+    const double d = v->get<double>();
+    if (std::floor(d) != d) fail(key, "not an integer");
+    if (std::fabs(d) > 9.0e15) fail(key, "out of range");  // beyond that a double no longer counts by ones
+    return (long long)d;
+  }
   fail(key, "not an integer");
 }
 
 std::optional<double> Fields::number(const std::string& key) const {
   const Json* v = find(key);
   if (!v) return std::nullopt;
-  if (!v->is_number()) fail(key, "not a number");
+  if (!v->is_number() || !std::isfinite(v->get<double>())) fail(key, "not a number");
   return v->get<double>();
 }
 
@@ -50,7 +59,7 @@ std::optional<std::vector<double>> Fields::numbers(const std::string& key) const
   if (!v->is_array()) fail(key, "not a list of numbers");
   std::vector<double> out;
   for (const auto& x : *v) {
-    if (!x.is_number()) fail(key, "not a list of numbers");
+    if (!x.is_number() || !std::isfinite(x.get<double>())) fail(key, "not a list of numbers");
     out.push_back(x.get<double>());
   }
   return out;

@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "io/bytes.hpp"
 #include "ouster/packet_check.hpp"
 #include "ouster/packet_format.hpp"
 
@@ -26,6 +27,25 @@ int packet_slot(const PacketFormat& format, const uint8_t* packet);
 
 inline uint32_t pixel_field(const PacketFormat& format, const FieldSpec& field, const LidarColumn& column, int row) {
   return uint32_t(read_field(field, column.pixels + size_t(row) * size_t(format.layout.pixel_size)));
+}
+
+// One field of every pixel of a column, written to out[row * out_stride]: the decoder's hot loop, so the
+// field is read with one fixed-width load per pixel (every range field fits in 4 bytes from its offset).
+inline void column_field(const PacketFormat& format, const FieldSpec& field, const LidarColumn& column,
+                         uint32_t* out, size_t out_stride) {
+  const size_t stride = size_t(format.layout.pixel_size);
+  const uint8_t* p = column.pixels + field.offset;
+  const int rows = format.pixels_per_column;
+  if (field.bytes > 4 || size_t(field.offset) + 4 > stride) {
+    for (int r = 0; r < rows; ++r) out[size_t(r) * out_stride] = pixel_field(format, field, column, r);
+    return;
+  }
+  const uint32_t mask = uint32_t(field.mask);
+  if (field.shift >= 0) {
+    for (int r = 0; r < rows; ++r) out[size_t(r) * out_stride] = (io::read_le<uint32_t>(p + size_t(r) * stride) & mask) >> field.shift;
+  } else {
+    for (int r = 0; r < rows; ++r) out[size_t(r) * out_stride] = (io::read_le<uint32_t>(p + size_t(r) * stride) & mask) << -field.shift;
+  }
 }
 
 }  // namespace hisc::ouster

@@ -1,5 +1,7 @@
 #include "ouster/metadata.hpp"
 
+#include <cmath>
+
 #include <array>
 #include <cctype>
 #include <fstream>
@@ -68,6 +70,8 @@ std::vector<double> beam_angles(const Fields& beam, const std::string& key, int 
   bool all_zero = true;
   for (double a : *v) all_zero = all_zero && a == 0.0;
   if (all_zero) beam.fail(key, "all zero (an uncalibrated sensor)");
+  for (double a : *v)
+    if (std::fabs(a) > 360.0) beam.fail(key, "holds " + std::to_string(a) + ", not an angle in degrees");
   return *v;
 }
 

@@ -37,13 +37,27 @@ XyzLut make_xyz_lut(const SensorInfo& info) {
   return lut;
 }
 
-std::vector<double> range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range) {
-  std::vector<double> xyz(range.size() * 3, 0.0);
-  for (size_t p = 0; p < range.size(); ++p) {
-    if (range[p] == 0) continue;
-    const double r = double(range[p]);
-    for (size_t k = 0; k < 3; ++k) xyz[p * 3 + k] = r * lut.direction[p * 3 + k] + lut.offset[p * 3 + k];
+void range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range, double* xyz) {
+  // Plain, non-aliasing arrays and a select instead of a branch, so that the compiler vectorises the loop;
+  // exactly +0.0 where there is no return.
+  const size_t n = range.size();
+  const uint32_t* __restrict r = range.data();
+  const double* __restrict dir = lut.direction.data();
+  const double* __restrict off = lut.offset.data();
+  double* __restrict out = xyz;
+  for (size_t p = 0; p < n; ++p) {
+    const double rp = double(r[p]);
+    const bool hit = r[p] != 0;
+    for (size_t k = 0; k < 3; ++k) {
+      const double v = rp * dir[p * 3 + k] + off[p * 3 + k];
+      out[p * 3 + k] = hit ? v : 0.0;
+    }
   }
+}
+
+std::vector<double> range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range) {
+  std::vector<double> xyz(range.size() * 3);
+  range_to_xyz(lut, range, xyz.data());
   return xyz;
 }
 

@@ -18,5 +18,7 @@ XyzLut make_xyz_lut(const SensorInfo& info);
 
 // H*W*3 doubles: range * direction + offset, exactly 0 where the range is 0.
 std::vector<double> range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range);
+// The same into a caller's buffer of range.size() * 3 doubles (no allocation per frame).
+void range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range, double* xyz);
 
 }  // namespace hisc::ouster

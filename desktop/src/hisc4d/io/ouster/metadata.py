@@ -7,6 +7,7 @@ and unknown profile names are errors. Every error is one line: `SOURCE: FIELD: w
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,7 @@ DEFAULT_LIDAR_TO_SENSOR = [-1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1, 36.18, 0, 0, 0, 1]
 DEFAULT_IMU_TO_SENSOR = [1, 0, 0, 6.253, 0, 1, 0, -11.775, 0, 0, 1, 7.645, 0, 0, 0, 1]
 BEAM_ORIGIN_MM_BY_LINE = (("OS-0-", 27.67), ("OS-1-", 15.806), ("OS-2-", 13.762))
 BEAM_ORIGIN_MM_OTHER = 12.163
+MAX_COLUMNS, MAX_BEAMS = 4096, 256
 # Keys of the legacy flat form and the nested section each belongs to.
 FLAT_TO_NESTED = {
     "lidar_to_sensor_transform": "lidar_intrinsics",
@@ -122,11 +124,13 @@ class _Fields:
                 raise self.fail(key, "missing")
             return default
         v = self.obj[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise self.fail(key, f"expected a number, got {json.dumps(v)[:40]}")
         if integer:
-            if float(v) != int(v):
+            if isinstance(v, float) and not v.is_integer():
                 raise self.fail(key, f"expected an integer, got {v}")
+            if abs(v) > 9e15:  # beyond that a double no longer counts by ones; no sensor value is near it
+                raise self.fail(key, "out of range")
             return int(v)
         return float(v)
 
@@ -140,13 +144,21 @@ class _Fields:
             raise self.fail(key, f"expected a string, got {json.dumps(v)[:40]}")
         return v
 
+    def integers(self, key: str, count: int | None = None, default=None) -> np.ndarray:
+        v = self.numbers(key, count, default)
+        if np.any(np.abs(v) > 1e6) or np.any(v != np.round(v)):
+            raise self.fail(key, "expected a list of small integers")
+        return v.astype(np.int64)
+
     def numbers(self, key: str, count: int | None = None, default=None) -> np.ndarray:
         if key not in self.obj:
             if default is None:
                 raise self.fail(key, "missing")
             return np.asarray(default, dtype=np.float64)
         v = self.obj[key]
-        if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
+        if not isinstance(v, list) or any(
+            isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v
+        ):
             raise self.fail(key, "expected a list of numbers")
         if count is not None and len(v) != count:
             raise self.fail(key, f"{len(v)} values, expected {count}")
@@ -239,8 +251,8 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
         width = df.number("columns_per_frame", integer=True)
         height = df.number("pixels_per_column", integer=True)
         cpp = df.number("columns_per_packet", integer=True)
-        shift = df.numbers("pixel_shift_by_row", height).astype(np.int64)
-        window = df.numbers("column_window", 2, [0, width - 1]).astype(np.int64)
+        shift = df.integers("pixel_shift_by_row", height)
+        window = df.integers("column_window", 2, [0, width - 1])
         lidar_profile = df.text("udp_profile_lidar", "LEGACY")
         imu_profile = df.text("udp_profile_imu", "LEGACY")
         header_type = df.text("header_type", "FUSA" if lidar_profile == "FUSA_RNG15_RFL8_NIR8_DUAL" else "STANDARD")
@@ -258,7 +270,7 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
             raise file_error(source, f"{df_name}: missing, and no lidar_mode to derive it from")
         width, fps = mode_cols, mode_fps
         height = _beams_of(prod_line)
-        if height is None:
+        if height is None or not 0 < height <= MAX_BEAMS:
             raise file_error(source, f"{df_name}: missing, and prod_line '{prod_line}' does not give the beam count")
         cpp = 16
         base = {512: 9, 1024: 18, 2048: 36, 4096: 72}.get(width, 18) // 3
@@ -267,9 +279,13 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
         shift[: len(pattern)] = pattern
         window = np.array([0, width - 1], dtype=np.int64)
         lidar_profile, imu_profile, header_type = "LEGACY", "LEGACY", "STANDARD"
-    for key, value in (("columns_per_frame", width), ("pixels_per_column", height), ("columns_per_packet", cpp)):
+    # The sizes every Ouster sensor stays within: beyond them the file is damaged, not a bigger sensor.
+    for key, value, most in (("columns_per_frame", width, MAX_COLUMNS), ("pixels_per_column", height, MAX_BEAMS),
+                             ("columns_per_packet", cpp, width)):
         if value <= 0:
             raise file_error(source, f"{df_name}.{key}: must be positive, got {value}")
+        if value > most:
+            raise file_error(source, f"{df_name}.{key}: {value} is more than any sensor has ({most})")
     if not (0 <= window[0] < width and 0 <= window[1] < width):
         raise file_error(source, f"{df_name}.column_window: {window.tolist()} outside 0..{width - 1}")
     if mode_cols is not None and mode_cols != width:
@@ -280,6 +296,8 @@ def parse_metadata(text: str, source: str = "<metadata>") -> SensorInfo:
     for key, arr in (("beam_altitude_angles", altitude), ("beam_azimuth_angles", azimuth)):
         if not np.any(arr):
             raise bi.fail(key, "all zero (an uncalibrated sensor)")
+        if np.any(np.abs(arr) > 360.0):
+            raise bi.fail(key, f"holds {arr[np.argmax(np.abs(arr))]}, not an angle in degrees")
     origin_default = next((mm for p, mm in BEAM_ORIGIN_MM_BY_LINE if prod_line.startswith(p)), BEAM_ORIGIN_MM_OTHER)
     origin_mm = bi.number("lidar_origin_to_beam_origin_mm", origin_default)
     beam_default = np.eye(4)

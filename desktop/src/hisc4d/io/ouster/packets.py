@@ -70,8 +70,9 @@ def imu_samples(p: bytes, fmt: PacketFormat) -> tuple[np.ndarray, np.ndarray, np
         ts = np.frombuffer(p, "<u8", 1, 16)  # gyro_ts, as ouster-sdk stamps the sample
         v = np.frombuffer(p, "<f4", 6, 24)
         # float32 arithmetic, as ouster-sdk does it, so that the values agree to the bit
-        accel = (v[:3] * G).astype(np.float64)[None, :]
-        gyro = (v[3:] * DEG).astype(np.float64)[None, :]
+        with np.errstate(over="ignore", invalid="ignore"):  # a damaged packet may hold anything
+            accel = (v[:3] * G).astype(np.float64)[None, :]
+            gyro = (v[3:] * DEG).astype(np.float64)[None, :]
         return ts.copy(), accel, gyro
     n = fmt.imu_measurements
     rec = np.frombuffer(p, np.uint8, n * ACCEL32_IMU_RECORD, PACKET_HEADER + ACCEL32_IMU_NMEA).reshape(n, -1)
