@@ -25,3 +25,4 @@ endfunction()
 
 hisc_add_fuzzer(fuzz_ouster_packets fuzz_ouster_packets.cpp)
 hisc_add_fuzzer(fuzz_ouster_metadata fuzz_ouster_metadata.cpp)
+hisc_add_fuzzer(fuzz_pns_datagram fuzz_pns_datagram.cpp)

@@ -5,6 +5,11 @@ set(hisc_device_sources
   io/npy_writer.cpp
   io/npz_reader.cpp
   io/pcap_reader.cpp
+  mocap/pns_assembler.cpp
+  mocap/pns_datagram.cpp
+  mocap/pns_encode.cpp
+  mocap/pns_frame.cpp
+  mocap/pns_text.cpp
   ouster/crc64.cpp
   ouster/data_format.cpp
   ouster/decoder.cpp

@@ -10,6 +10,7 @@ add_executable(device_tests
   test_ouster_metadata.cpp
   test_ouster_packets.cpp
   test_ouster_reference.cpp
+  test_pns_datagram.cpp
 )
 target_link_libraries(device_tests PRIVATE hisc_device GTest::gtest_main)
 target_compile_definitions(device_tests PRIVATE
