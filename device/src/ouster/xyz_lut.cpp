@@ -38,20 +38,19 @@ XyzLut make_xyz_lut(const SensorInfo& info) {
 }
 
 void range_to_xyz(const XyzLut& lut, const std::vector<uint32_t>& range, double* xyz) {
-  // Plain, non-aliasing arrays and a select instead of a branch, so that the compiler vectorises the loop;
-  // exactly +0.0 where there is no return.
   const size_t n = range.size();
   const uint32_t* __restrict r = range.data();
   const double* __restrict dir = lut.direction.data();
   const double* __restrict off = lut.offset.data();
   double* __restrict out = xyz;
   for (size_t p = 0; p < n; ++p) {
-    const double rp = double(r[p]);
-    const bool hit = r[p] != 0;
-    for (size_t k = 0; k < 3; ++k) {
-      const double v = rp * dir[p * 3 + k] + off[p * 3 + k];
-      out[p * 3 + k] = hit ? v : 0.0;
+    // A branch, not a select: pixels without a return skip reading the table.
+    if (r[p] == 0) {
+      out[p * 3] = out[p * 3 + 1] = out[p * 3 + 2] = 0.0;
+      continue;
     }
+    const double rp = double(r[p]);
+    for (size_t k = 0; k < 3; ++k) out[p * 3 + k] = rp * dir[p * 3 + k] + off[p * 3 + k];
   }
 }
 
