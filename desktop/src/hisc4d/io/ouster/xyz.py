@@ -46,7 +46,7 @@ def make_xyz_lut(info: SensorInfo, transform: np.ndarray | None = None) -> XyzLu
 
 def cartesian(range_mm: np.ndarray, lut: XyzLut) -> np.ndarray:
     """(..., H, W) ranges to (..., H, W, 3) points; exactly 0 where there is no return."""
-    r = range_mm.astype(np.float64)[..., None]
-    xyz = r * lut.direction + lut.offset
-    xyz[np.broadcast_to(r == 0, xyz.shape)] = 0.0
+    xyz = range_mm.astype(np.float64)[..., None] * lut.direction
+    xyz += lut.offset  # in place: one (H, W, 3) array per frame, not three
+    np.copyto(xyz, 0.0, where=(range_mm == 0)[..., None])
     return xyz
