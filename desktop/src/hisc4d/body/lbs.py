@@ -72,7 +72,7 @@ def face_incidence(faces: torch.Tensor, num_vertices: int, dtype: torch.dtype) -
     f = faces.shape[0]
     index = torch.stack([faces.reshape(-1), torch.arange(f, device=faces.device).repeat_interleave(3)])
     ones = torch.ones(3 * f, dtype=dtype, device=faces.device)
-    return torch.sparse_coo_tensor(index, ones, (num_vertices, f)).coalesce().to_sparse_csr()
+    return torch.sparse_coo_tensor(index, ones, (num_vertices, f), check_invariants=False).coalesce()
 
 
 def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor, incidence: torch.Tensor | None = None) -> torch.Tensor:
