@@ -63,3 +63,29 @@ def test_a_real_walk_skins_without_inverted_faces():
     for k in range(1, 24):
         length = np.linalg.norm(j[:, k] - j[:, parents[k]], axis=1)
         assert np.allclose(length, np.linalg.norm(rest_j[k] - rest_j[parents[k]]), atol=1e-9)
+
+
+def test_regions_and_feet_are_where_they_belong():
+    body = BodyModel.load(dtype=torch.float64)
+    v = body.v_template.numpy()
+    r = body.regions
+    assert set(r.parts) == {"torso", "head", "left_arm", "right_arm", "left_hand", "right_hand", "left_leg",
+                            "right_leg", "left_foot", "right_foot"}
+    assert sum(len(p) for p in r.parts.values()) == len(v)
+    assert v[r.parts["head"], 1].mean() > v[r.parts["torso"], 1].mean() > v[r.parts["left_leg"], 1].mean()
+    assert v[r.parts["left_hand"], 0].mean() > 0.5 and v[r.parts["right_hand"], 0].mean() < -0.5  # left is +X
+    for side, sign in (("left", 1), ("right", -1)):
+        heel, toe = v[r.heel[side]], v[r.toe[side]]
+        assert len(heel) >= 10 and len(toe) >= 10
+        assert heel[:, 2].mean() < toe[:, 2].mean() - 0.1  # the heel is behind the toes
+        sole = v[r.parts[f"{side}_foot"], 1].min()
+        assert heel[:, 1].max() < sole + 0.031 and toe[:, 1].max() < sole + 0.031
+        assert np.all(np.sign(heel[:, 0]) == sign)
+
+
+def test_body_info_names_the_model(capsys):
+    from hisc4d.cli.main import main
+
+    assert main(["body", "info"]) == 0
+    out = capsys.readouterr().out
+    assert "open_body_model.npz" in out and "13,348" in out and "left_shoulder" in out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,16 @@ def add_parser(sub) -> None:
     info.set_defaults(run=run_info)
 
 
+def _provenance_line(text: str) -> str:
+    """The open model keeps its whole recipe as JSON; one line of it is enough here."""
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        return text
+    versions = ", ".join(f"{k} {v}" for k, v in doc.get("versions", {}).items())
+    return f"{doc.get('source', '?')}; built by {doc.get('generator', '?')} ({versions})"
+
+
 def run_info(args: argparse.Namespace) -> int:
     model = read_model_file(find_model_file(args.model, args.gender))
     regions = body_regions(model)
@@ -32,7 +43,7 @@ def run_info(args: argparse.Namespace) -> int:
     joints = model.j_regressor @ v
     print(f"model:       {model.path}")
     print(f"gender:      {model.gender}")
-    print(f"provenance:  {model.provenance}")
+    print(f"provenance:  {_provenance_line(model.provenance)}")
     print(f"licence:     {model.licence}")
     print(f"vertices:    {len(v):,}   faces: {len(model.faces):,}   shape components: {model.shapedirs.shape[2]}"
           f"   pose correctives: {'yes' if model.posedirs is not None else 'none'}")
