@@ -8,13 +8,12 @@ import json
 import subprocess
 from pathlib import Path
 
-import lcm
 import numpy as np
 import pytest
 
 from hisc4d.cli.main import main as hisc4d_main
 from hisc4d.io.pcap import PcapReader
-from hisc4d.msgs import raw_packet_t, sensor_metadata_t
+from hisc4d.io.capture_log import CaptureLogWriter
 from hisc4d.paths import COMMON_DIR, shared_data_dir
 from ouster_variants import build_variants, load_spec
 
@@ -114,26 +113,16 @@ def test_damaged_and_reordered_variants(variant, variants, bin_dir, tmp_path):
             assert _sha(py["status"][i]) == sdk[fid]["sha256"]["status"]
 
 
-def write_lcm_log(pcap: Path, meta: Path, log_path: Path, with_metadata: bool = True) -> None:
+def write_lcm_log(pcap: Path, meta: Path, log_path: Path) -> None:
     """A log as the capture daemon writes it: metadata first, then every datagram as a raw packet."""
-    log = lcm.EventLog(str(log_path), "w", overwrite=True)
     text = meta.read_text()
     info = json.loads(text)
-    if with_metadata:
-        m = sensor_metadata_t()
-        m.sensor, m.serial, m.init_id, m.json = "ouster", "", -1, text
-        log.write_event(0, "OUSTER_METADATA", m.encode())
     lidar_port = info.get("config_params", info).get("udp_port_lidar", 7502)
-    with PcapReader(pcap) as reader:
-        for seq, d in enumerate(reader):
-            m = raw_packet_t()
-            m.host_mono_ns = m.host_real_ns = d.time_ns
-            m.seq, m.port, m.source = seq, d.dst_port, f"169.254.0.2:{d.src_port}"
-            m.data = d.payload
-            m.nbytes = len(d.payload)
-            log.write_event(d.time_ns // 1000, "OUSTER_LIDAR" if d.dst_port == lidar_port else "OUSTER_IMU",
-                            m.encode())
-    log.close()
+    with CaptureLogWriter(log_path) as log, PcapReader(pcap) as reader:
+        log.metadata(text, 0, 0)
+        for d in reader:
+            write = log.lidar if d.dst_port == lidar_port else log.imu
+            write(d.payload, d.dst_port, d.time_ns, d.time_ns, f"169.254.0.2:{d.src_port}")
 
 
 @pytest.mark.parametrize("pcap, meta", [PAIRS[4], PAIRS[8], PAIRS[5]], ids=["lb_n3", "crc_test", "legacy"])
