@@ -6,10 +6,10 @@ import argparse
 import sys
 
 from hisc4d import __version__
-from hisc4d.cli import body, mocap, ouster
+from hisc4d.cli import body, mocap, ouster, sim
 from hisc4d.errors import HiscError
 
-VERBS = [ouster, mocap, body]
+VERBS = [sim, ouster, mocap, body]
 
 
 def build_parser() -> argparse.ArgumentParser:

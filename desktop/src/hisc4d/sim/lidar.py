@@ -120,8 +120,9 @@ def simulate_frames(
             before_frame(frame_start, times)
         poses = np.asarray(lidar_pose_at(times), np.float64)
         rot, trans = poses[:, :3, :3], poses[:, :3, 3]
-        origins = np.einsum("cij,hcj->hci", rot, rays.start_m) + trans
-        directions = np.einsum("cij,hcj->hci", rot, rays.direction)
+        # Per column: (W, 3, 3) @ (W, 3, H), a batched product rather than a generic einsum.
+        origins = (rot @ rays.start_m.transpose(1, 2, 0)).transpose(2, 0, 1) + trans
+        directions = (rot @ rays.direction.transpose(1, 2, 0)).transpose(2, 0, 1)
         distance, hit = raycast(origins.reshape(-1, 3), directions.reshape(-1, 3))
         distance = np.asarray(distance, np.float64).reshape(h, w)
         hit = np.asarray(hit).astype(np.int64).reshape(h, w)
