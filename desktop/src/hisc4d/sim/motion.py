@@ -665,7 +665,8 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
     lead = np.where(t < walk_from, 5.0, lead)
     s2 = np.clip(progress + lead, 0.0, path.length)
     target2 = path.at(s2) + lateral[:, None] * path.normal(s2)
-    second_start = start_xy + 5.0 * facing
+    # 5 m ahead along the way the walk will go: straight ahead is the marker's wall
+    second_start = path.at(np.array([min(5.0, path.length)]))[0]
     blend_in = _smoothstep((t - walk_from) / 3.0)[:, None]  # from where it stands onto the route
     target2 = (1 - blend_in) * second_start + blend_in * target2
     speed2 = _moving_average(np.linalg.norm(np.gradient(target2, axis=0), axis=1) * rate_hz, int(rate_hz))
