@@ -121,3 +121,19 @@ def test_both_suits_stream_as_pn_studio_in_time_order(capture):
     for name in ("wearer", "second"):
         bvh = read_bvh(capture / f"{name}.bvh")
         assert len(bvh.joints) == 59 and abs(bvh.frame_rate - 100.0) < 1e-6
+
+
+def test_no_body_sinks_into_the_floor(capture):
+    from hisc4d.sim.scenes import floor_height
+
+    gt = np.load(capture / "gt.npz")
+    scene = make_scene("gym", 3)
+    body = BodyModel.load(dtype=torch.float64)
+    idx = np.arange(0, len(gt["times_s"]), 50)
+    for who in ("wearer", "second"):
+        out = body(torch.as_tensor(gt[f"{who}_poses"][idx]), torch.as_tensor(gt[f"{who}_betas"]),
+                   torch.as_tensor(gt[f"{who}_trans"][idx]))
+        v = out.vertices.numpy().reshape(-1, 3)
+        floor = floor_height(scene, np.column_stack([v[:, :2], np.zeros(len(v))]))
+        below = v[:, 2] - floor
+        assert np.nanmin(below) > -0.01, who  # no vertex more than 1 cm under the floor beneath it
