@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import pickle
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -17,9 +16,8 @@ import numpy as np
 import torch
 
 from hisc4d.body.layer import BodyModel
+from hisc4d.body.synthetic import synthetic_smpl
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "desktop" / "tests"))  # the synthetic-model maker
-from synthetic_smpl import synthetic_smpl  # noqa: E402
 
 
 def best_time(fn, repeat: int) -> float:
