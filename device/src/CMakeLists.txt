@@ -36,3 +36,4 @@ set(HISC_DEVICE_DEPS
   hisc_lcmtypes Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::PCAP PkgConfig::LZMA ZLIB::ZLIB)
 set(HISC_DEVICE_DEPS ${HISC_DEVICE_DEPS} PARENT_SCOPE)
 target_link_libraries(hisc_device PUBLIC ${HISC_DEVICE_DEPS})
+add_subdirectory(replay)

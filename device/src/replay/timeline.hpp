@@ -1,0 +1,31 @@
+#pragma once
+// Several sources merged into one time order, from time 0; with looping, every source starts again together
+// once all have ended, one loop later on the clock.
+#include <memory>
+#include <vector>
+
+#include "replay/outgoing.hpp"
+
+namespace hisc::replay {
+
+class Timeline {
+ public:
+  Timeline(std::vector<std::unique_ptr<Source>> sources, bool loop);
+  // The next datagram of all sources; false when all ended (never with looping, unless all are empty).
+  bool next(Outgoing& out);
+  int loops_done() const { return loops_; }
+
+ private:
+  void refill(size_t i);
+
+  std::vector<std::unique_ptr<Source>> sources_;
+  std::vector<Outgoing> head_;   // each source's next datagram
+  std::vector<bool> has_head_;
+  bool loop_;
+  int loops_ = 0;
+  int64_t loop_offset_ns_ = 0;
+  int64_t last_ns_ = 0;          // latest recording time of this loop
+  int64_t step_ns_ = 1000000;    // a loop starts this long after the last datagram of the previous one
+};
+
+}  // namespace hisc::replay
