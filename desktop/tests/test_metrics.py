@@ -167,3 +167,13 @@ def test_sync_error_by_hand():
     est = ClockModel(2.001, 1.0)
     # at m = 0: 1 ms; at m = 100 s: 2.001 + 100 - (2 + 100.01) = -9 ms
     assert sync_error(est, truth, np.array([0.0, 40.0, 100.0])) == pytest.approx(0.009, abs=1e-12)
+
+
+def test_cd_foot_against_a_mesh_equals_the_point_version_on_a_flat_floor():
+    from hisc4d.metrics import mesh_distance
+
+    verts, faces = unit_floor()
+    v = feet_sequence()
+    dense = np.array([[x, y, 0.0] for x in np.arange(-0.5, 0.5, 0.001) for y in (0.0, 0.3, 0.304)])
+    assert cd_foot(v, LEFT, RIGHT, mesh_distance(verts, faces)) == pytest.approx(
+        cd_foot(v, LEFT, RIGHT, dense), abs=1e-6)

@@ -35,17 +35,17 @@ def _stable_sets(stable: np.ndarray, left: np.ndarray, right: np.ndarray):
             yield i, np.concatenate(parts)
 
 
-def cd_foot(vertices: np.ndarray, left: np.ndarray, right: np.ndarray, ground_points: np.ndarray,
-            squared: bool = False) -> float:
+def cd_foot(vertices: np.ndarray, left: np.ndarray, right: np.ndarray, ground, squared: bool = False) -> float:
     """CD_foot, the stable foot's Chamfer distance to the ground, computed as L_cont:
         (1/k') sum_j (1/|F_j|) sum_{v in F_j} min_{p in S} ||v - p||_2  (squared in the printed equation),
-    F_j the stable foot vertices of frame j, S the ground/scene points, over the k' frames with a stable foot.
+    F_j the stable foot vertices of frame j, S the ground: (N, 3) points or a function giving the distance of
+    (n, 3) points to the surface (e.g. metrics.scene.mesh_distance); over the k' frames with a stable foot.
     Metres (m^2 when squared). NaN when no frame has a stable foot."""
-    tree = cKDTree(np.asarray(ground_points, np.float64))
+    distance = ground if callable(ground) else (lambda p, t=cKDTree(np.asarray(ground, np.float64)): t.query(p)[0])
     v = np.asarray(vertices, np.float64)
     per_frame = []
     for i, idx in _stable_sets(stable_feet(v, left, right), left, right):
-        d, _ = tree.query(v[i, idx])
+        d = distance(v[i, idx])
         per_frame.append(np.mean(d ** 2 if squared else d))
     return float(np.mean(per_frame)) if per_frame else float("nan")
 

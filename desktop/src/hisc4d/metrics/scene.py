@@ -64,6 +64,16 @@ def cd_v2p(visible: np.ndarray, points: np.ndarray, squared: bool = False) -> fl
     return float(np.mean(d ** 2 if squared else d))
 
 
+def mesh_distance(vertices: np.ndarray, faces: np.ndarray):
+    """A function giving the distance of (n, 3) points to the mesh's surface (for cd_foot's ground)."""
+    scene = _raycasting(vertices, faces)
+
+    def distance(points: np.ndarray) -> np.ndarray:
+        return scene.compute_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy().astype(np.float64)
+
+    return distance
+
+
 def map_to_scene_distance(map_points: np.ndarray, scene_vertices: np.ndarray, scene_faces: np.ndarray) -> float:
     """The map's Chamfer distance to the true scene, map to scene: mean over map points of the distance to the
     nearest point of the scene's surface (the scene mesh, exactly, not a sampling of it). Metres."""

@@ -1,0 +1,1 @@
+"""Synchronisation of the suits' clocks to the LiDAR's (paper Sec. 4.2): sync jumps, the clock model, resampling."""
