@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   uint16_t pcap_lidar_port = 7502, pcap_imu_port = 7503;
   PaceOptions pace_options;
   bool loop = false, quiet = false;
+  std::vector<std::string> only;
   auto* pcap_opt = app.add_option("--pcap", pcap, "pcap or pcapng of the Ouster's lidar and IMU datagrams")
                        ->check(CLI::ExistingFile);
   auto* bvh_opt = app.add_option("--bvh", bvh, "NAME=FILE: a performer's BVH file, sent as PN Studio frames");
@@ -83,6 +84,9 @@ int main(int argc, char** argv) {
   app.add_option("--speed", pace_options.speed, "X times the recorded rate; 0 = as fast as possible")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  app.add_option("--streams", only, "send only these streams (default all)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"lidar", "imu", "mocap"}));
   app.add_flag("--loop", loop, "start again at the end, all inputs together");
   app.add_option("--duration", pace_options.duration_s, "stop after this many seconds of wall time (0: no limit)")
       ->check(CLI::NonNegativeNumber);
@@ -108,7 +112,9 @@ int main(int argc, char** argv) {
 
     std::signal(SIGINT, on_signal);
     std::signal(SIGTERM, on_signal);
-    Timeline timeline(std::move(sources), loop);
+    std::array<bool, kStreams> wanted{only.empty(), only.empty(), only.empty()};
+    for (const std::string& s : only) wanted[s == "lidar" ? 0 : s == "imu" ? 1 : 2] = true;
+    Timeline timeline(std::move(sources), loop, wanted);
     UdpSender sender(host, ports);
     const bool show = !quiet && isatty(STDERR_FILENO);
     const PaceStats s = pace(timeline, sender, pace_options, g_stop,

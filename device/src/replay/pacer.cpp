@@ -40,8 +40,8 @@ PaceStats pace(Timeline& timeline, UdpSender& sender, const PaceOptions& o, cons
   bool have = timeline.next(next);
   while (have && !stop.load(std::memory_order_relaxed)) {
     const int64_t due = deadline(next.time_ns);
-    if (due >= end) break;
     int64_t now = now_ns();
+    if (due >= end || now >= end) break;
     if (due > now) {
       sleep_until(std::min(due, next_progress));
       now = now_ns();

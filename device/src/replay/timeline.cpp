@@ -5,14 +5,24 @@
 
 namespace hisc::replay {
 
-Timeline::Timeline(std::vector<std::unique_ptr<Source>> sources, bool loop)
-    : sources_(std::move(sources)), head_(sources_.size()), has_head_(sources_.size(), false), loop_(loop) {
+Timeline::Timeline(std::vector<std::unique_ptr<Source>> sources, bool loop, std::array<bool, kStreams> wanted)
+    : sources_(std::move(sources)),
+      head_(sources_.size()),
+      has_head_(sources_.size(), false),
+      loop_(loop),
+      wanted_(wanted) {
   for (size_t i = 0; i < sources_.size(); ++i) refill(i);
 }
 
 void Timeline::refill(size_t i) { has_head_[i] = sources_[i]->next(head_[i]); }
 
 bool Timeline::next(Outgoing& out) {
+  while (next_any(out))
+    if (wanted_[size_t(out.stream)]) return true;
+  return false;
+}
+
+bool Timeline::next_any(Outgoing& out) {
   if (std::none_of(has_head_.begin(), has_head_.end(), [](bool b) { return b; })) {
     if (!loop_) return false;
     bool any = false;

@@ -99,3 +99,19 @@ TEST(Pacer, StopsAtTheWallClockDuration) {
   EXPECT_EQ(stats.total(), 1u);
   EXPECT_EQ(lidar.drain(), (std::vector<io::Bytes>{{1}}));
 }
+
+TEST(Pacer, AsFastAsPossibleStillStopsAtTheDuration) {
+  Receiver lidar;
+  std::vector<std::unique_ptr<Source>> sources;
+  sources.push_back(std::make_unique<ListSource>(std::vector<Outgoing>{{0, Stream::lidar, {1}}}));
+  Timeline timeline(std::move(sources), true);
+  UdpSender sender("127.0.0.1", Ports{lidar.port, lidar.port, lidar.port});
+  std::atomic<bool> stop{false};
+  PaceOptions options;
+  options.speed = 0;
+  options.duration_s = 0.2;
+  const PaceStats stats = pace(timeline, sender, options, stop);
+  EXPECT_GT(stats.total(), 1u);
+  EXPECT_GE(stats.wall_s, 0.2);
+  EXPECT_GT(stats.loops, 0);
+}

@@ -186,3 +186,13 @@ TEST(Timeline, EndsWithoutLoop) {
   EXPECT_TRUE(timeline.next(o));
   EXPECT_FALSE(timeline.next(o));
 }
+
+TEST(Timeline, GivesOnlyTheWantedStreams) {
+  std::vector<std::unique_ptr<Source>> sources;
+  sources.push_back(std::make_unique<ListSource>(std::vector<Outgoing>{
+      item(0, Stream::lidar, 1), item(1, Stream::mocap, 2), item(2, Stream::imu, 3), item(3, Stream::mocap, 4)}));
+  Timeline timeline(std::move(sources), false, {false, true, true});
+  std::vector<uint8_t> tags;
+  for (Outgoing o; timeline.next(o);) tags.push_back(o.payload[0]);
+  EXPECT_EQ(tags, (std::vector<uint8_t>{2, 3, 4}));
+}
