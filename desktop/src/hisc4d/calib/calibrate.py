@@ -35,7 +35,7 @@ class CalibConfig:
     up_hint: list | None = None      # default: the IMU's gravity over the first imu_rest_s
     imu_rest_s: float = 0.5
     max_ground_tilt_deg: float = 20.0
-    ground_plane: list | None = None  # [a, b, c, d] with a unit normal pointing up: overrides the RANSAC choice
+    ground_plane: list | None = None  # [a, b, c, d], a p + b q + c r + d = 0: overrides the RANSAC choice
     marker_normal: list | None = None  # overrides the RANSAC choice
     marker_axis: str = "front"        # which way the marker normal (from the wearer towards it) points: front,
     max_marker_tilt_deg: float = 15.0  # back, left or right
@@ -185,6 +185,7 @@ def calibrate(capture: Capture, config: CalibConfig = CalibConfig()) -> Calibrat
     if config.ground_plane is not None:
         a = np.asarray(config.ground_plane, float)
         ground = Plane(a[:3] / np.linalg.norm(a[:3]), float(a[3] / np.linalg.norm(a[:3])), 0, np.zeros(3), 0.0)
+        ground = ground if ground.offset > 0 else ground.flipped()  # the normal up: the sensor is above the floor
         sources["ground"] = "config"
     else:
         ground = choose_ground(planes, up, config.max_ground_tilt_deg)
