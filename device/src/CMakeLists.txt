@@ -37,3 +37,4 @@ set(HISC_DEVICE_DEPS
 set(HISC_DEVICE_DEPS ${HISC_DEVICE_DEPS} PARENT_SCOPE)
 target_link_libraries(hisc_device PUBLIC ${HISC_DEVICE_DEPS})
 add_subdirectory(replay)
+add_subdirectory(capture)
