@@ -223,7 +223,7 @@ def write_rig(path: Path, output: Path, control_socket: Path, http_port: int, li
                     "control_socket": str(control_socket), "stream_timeout_s": 0.5,
                     "http": {**capture.get("http", {}), "bind": "127.0.0.1", "port": http_port,
                              "pairing_token": TOKEN},
-                    "button": {**capture.get("button", {}), "device": ""}})
+                    "button": {**capture.get("button", {}), "device": None}})
     capture.update(capture_overrides)
     rig["capture"] = capture
     path.write_text(json.dumps(rig, indent=2))
