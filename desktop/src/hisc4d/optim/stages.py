@@ -1,0 +1,167 @@
+"""One window of one person through the three stages: 1 translation, 2 + global rotation, 3 + all joints.
+
+Adam, fresh per stage, on the translation T, a world-frame correction of the global rotation R and the joint
+rotations theta. The first `fixed` frames of a window are the previous window's result and stay as they are: the
+smoothness terms across them join the windows without a seam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from hisc4d.optim import physical, scene, self_terms, smooth
+from hisc4d.optim.config import OptimConfig
+from hisc4d.optim.kinematics import HEAD, BodyKinematics, LocalPose, place, root_rotation, turn
+from hisc4d.optim.lidar_view import nearest_in_frame, pack, visible_at_lidar_resolution
+from hisc4d.optim.scene_field import SceneField
+from hisc4d.optim.subsets import LossVertices
+
+SKIN_CHUNK = 100  # frames skinned at once when the whole mesh is needed
+
+
+@dataclass
+class WindowInput:
+    """One window of one person, tensors on the optimization device."""
+    trans: torch.Tensor             # (k, 3) initial translation
+    rotation: torch.Tensor          # (k, 3, 3) initial global rotation
+    body_pose: torch.Tensor         # (k, 69) initial joint rotations
+    imu_body_pose: torch.Tensor     # (k, 69) the suit's joint rotations (L_prior)
+    fixed: int = 0                  # leading frames held as given
+    lidar_position: torch.Tensor | None = None   # (k, 3) the worn LiDAR (L_l2h)
+    lidar_to_head: torch.Tensor | None = None    # (3,) t_hl
+    points: torch.Tensor | None = None           # (k, m, 3) human points (L_v2p, L_p2m)
+    points_mask: torch.Tensor | None = None
+    viewer_T: np.ndarray | None = None           # (k, 4, 4) the LiDAR that saw the points
+
+
+@dataclass
+class WindowResult:
+    trans: np.ndarray       # (k, 3)
+    rotation: np.ndarray    # (k, 3, 3)
+    body_pose: np.ndarray   # (k, 69)
+    losses: list[dict[str, float]] = field(default_factory=list)  # the weighted terms at each stage's end
+
+
+class WindowProblem:
+    def __init__(self, kin: BodyKinematics, loss_vertices: LossVertices, field_: SceneField, config: OptimConfig,
+                 data: WindowInput, rng: np.random.Generator):
+        self.kin, self.lv, self.field, self.cfg, self.data, self.rng = kin, loss_vertices, field_, config, data, rng
+        k, n = data.trans.shape[0], data.fixed
+        self.k = k
+        self.free_trans = data.trans[n:].clone().requires_grad_()
+        self.free_delta = torch.zeros(k - n, 3, dtype=data.trans.dtype, device=data.trans.device, requires_grad=True)
+        self.free_body = data.body_pose[n:].clone().requires_grad_()
+        self.all_index = torch.arange(kin.v_shaped.shape[0], device=data.trans.device)
+        self.visible = None
+
+    # -- the current motion -------------------------------------------------------------------------------------
+    def trans(self) -> torch.Tensor:
+        return torch.cat([self.data.trans[: self.data.fixed], self.free_trans])
+
+    def rotation(self) -> torch.Tensor:
+        delta = torch.cat([self.free_delta.new_zeros(self.data.fixed, 3), self.free_delta])
+        return root_rotation(delta, self.data.rotation)
+
+    def body_pose(self) -> torch.Tensor:
+        return torch.cat([self.data.body_pose[: self.data.fixed], self.free_body])
+
+    def _local(self) -> tuple[LocalPose, torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        local = self.kin.local_pose(self.body_pose())
+        x, n = self.kin.skin_points(local, self.lv.index)
+        seen = self.kin.skin_points(local, self.visible)[0] if self.visible is not None else None
+        return local, x, n, seen
+
+    def _world_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """All vertices and normals, world, of the current motion (no gradient)."""
+        with torch.no_grad():
+            rot, trans, body = self.rotation(), self.trans(), self.body_pose()
+            vs, ns = [], []
+            for s in range(0, self.k, SKIN_CHUNK):
+                sl = slice(s, s + SKIN_CHUNK)
+                local = self.kin.local_pose(body[sl])
+                x, n = self.kin.skin_points(local, self.all_index)
+                vs.append(place(x, rot[sl], trans[sl], self.kin.pelvis).cpu().numpy())
+                ns.append(turn(n, rot[sl]).cpu().numpy())
+        return np.concatenate(vs), np.concatenate(ns)
+
+    # -- what is chosen at the start of a stage ------------------------------------------------------------------
+    def _start_stage(self) -> None:
+        d, cfg = self.data, self.cfg
+        self.visible = None
+        if d.points is not None:
+            verts, normals = self._world_mesh()
+            per_frame = visible_at_lidar_resolution(verts, normals, d.viewer_T, cfg.lidar_columns, cfg.lidar_rows,
+                                                    cfg.lidar_vfov_deg)
+            idx, mask = pack(per_frame, cfg.max_points_per_frame, self.rng, width=None)
+            self.visible = torch.as_tensor(idx, device=d.trans.device)
+            self.visible_mask = torch.as_tensor(mask, device=d.trans.device)
+        with torch.no_grad():
+            local, x, n, seen = self._local()
+            self.cached = (local, x, n, seen)
+            verts = place(x, self.rotation(), self.trans(), self.kin.pelvis)
+            self.stable = self_terms.stable_feet(verts[:, self.lv.left_foot], verts[:, self.lv.right_foot],
+                                                 cfg.stable_foot_move_m)
+
+    def _assign(self, seen_world: torch.Tensor) -> None:
+        d = self.data
+        idx, self.v2p_mask = nearest_in_frame(seen_world, self.visible_mask, d.points, d.points_mask)
+        self.v2p_target = d.points.gather(1, idx[..., None].expand(-1, -1, 3))
+        self.p2m_index, self.p2m_mask = nearest_in_frame(d.points, d.points_mask, seen_world, self.visible_mask)
+
+    # -- the loss -----------------------------------------------------------------------------------------------
+    def terms(self, stage: int, iteration: int) -> dict[str, torch.Tensor]:
+        d, cfg, lv = self.data, self.cfg, self.lv
+        trans, rot = self.trans(), self.rotation()
+        local, x, n, seen = self._local() if stage == 3 else self.cached
+        joints = place(local.joints, rot, trans, self.kin.pelvis)
+        verts = place(x, rot, trans, self.kin.pelvis)
+        left, right = verts[:, lv.left_foot], verts[:, lv.right_foot]
+        out = {
+            "trans": smooth.translation_smoothness(trans),
+            "sld": self_terms.foot_sliding(left, right, self.stable),
+            "cont": scene.foot_contact(left, right, self.stable, self.field),
+            "coll": scene.scene_collision(verts[:, lv.collision], self.field),
+        }
+        if stage >= 2:
+            out["rot"] = smooth.rotation_smoothness(rot)
+            out["jts"] = smooth.joint_smoothness(joints)
+        if stage == 3:
+            body = self.body_pose()
+            out["pose"] = smooth.pose_smoothness(body)
+            out["prior"] = self_terms.pose_prior(body, d.imu_body_pose, iteration)
+            out["pen"] = self_terms.self_penetration(verts, turn(n, rot), lv.region_pairs)
+        if d.lidar_position is not None:
+            head_rot = rot @ local.rotations[:, HEAD]
+            out["l2h"] = physical.lidar_head(d.lidar_position, head_rot, joints[:, HEAD], d.lidar_to_head)
+        if seen is not None:
+            seen_world = place(seen, rot, trans, self.kin.pelvis)
+            if (iteration - 1) % cfg.reassign_every == 0:
+                self._assign(seen_world)
+            out["v2p"] = physical.vertices_to_points(seen_world, self.v2p_mask, self.v2p_target)
+            if stage >= cfg.p2m_from_stage:
+                nearest = seen_world.gather(1, self.p2m_index[..., None].expand(-1, -1, 3))
+                out["p2m"] = physical.points_to_mesh(d.points, self.p2m_mask, nearest, cfg.p2m_threshold)
+        return {name: cfg.weight(name) * value for name, value in out.items()}
+
+    def run(self) -> WindowResult:
+        losses = []
+        for stage, iterations in enumerate(self.cfg.iterations, start=1):
+            params = [self.free_trans] + ([self.free_delta] if stage >= 2 else []) + \
+                     ([self.free_body] if stage >= 3 else [])
+            optimizer = torch.optim.Adam(params, lr=self.cfg.learning_rate)
+            self._start_stage()
+            last = {}
+            for it in range(1, iterations + 1):
+                optimizer.zero_grad(set_to_none=True)
+                terms = self.terms(stage, it)
+                total = sum(terms.values())
+                total.backward()
+                optimizer.step()
+                last = {name: float(v) for name, v in terms.items()}
+            losses.append(last)
+        with torch.no_grad():
+            return WindowResult(self.trans().cpu().numpy(), self.rotation().cpu().numpy(),
+                                self.body_pose().cpu().numpy(), losses)
