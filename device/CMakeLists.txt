@@ -26,10 +26,11 @@ find_program(LCM_GEN lcm-gen REQUIRED)
 include(cmake/lcmtypes.cmake)
 hisc_generate_lcmtypes(hisc_lcmtypes ${HISC_COMMON_DIR}/lcmtypes)
 
+# Before the subdirectories: modules register their own gtest executables (src/capture, src/replay, ...).
+enable_testing()
 add_subdirectory(src)
 add_subdirectory(tools)
 
-enable_testing()
 add_subdirectory(tests)
 
 # libFuzzer needs clang; with another compiler the fuzz targets are simply not built.

@@ -49,6 +49,5 @@ target_compile_definitions(capture_tests PRIVATE
   HISC_PYTHON="${CMAKE_SOURCE_DIR}/../.venv/bin/python"
   HISC_CAPTURE="$<TARGET_FILE:hisc-capture>")
 add_dependencies(capture_tests hisc-capture)
-enable_testing()
 include(GoogleTest)
 gtest_discover_tests(capture_tests DISCOVERY_TIMEOUT 30)

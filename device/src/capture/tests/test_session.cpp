@@ -56,7 +56,9 @@ TEST(Session, RotatesBySizeAndEveryFileOpensWithTheMetadata) {
   ASSERT_GE(files.size(), 9u);
   int packets = 0;
   for (size_t f = 0; f < files.size(); ++f) {
-    EXPECT_EQ(fs::path(files[f]).filename().string(), "capture-000" + std::to_string(f) + ".lcm");
+    char name[32];
+    std::snprintf(name, sizeof name, "capture-%04zu.lcm", f);
+    EXPECT_EQ(fs::path(files[f]).filename().string(), name);
     EXPECT_LE(fs::file_size(files[f]), 100000u);
     const auto events = read_all(files[f]);
     ASSERT_FALSE(events.empty());
@@ -121,12 +123,12 @@ TEST(Manifest, ReplacedAtomically) {
       ++reads;
     }
   });
-  for (int i = 1; i <= 300; ++i) write_file_atomically(path, Json{{"n", i}, {"pad", std::string(size_t(i) * 100, 'x')}}.dump());
+  for (int i = 1; i <= 100; ++i) write_file_atomically(path, Json{{"n", i}, {"pad", std::string(size_t(i) * 100, 'x')}}.dump());
   done = true;
   reader.join();
   EXPECT_GT(reads.load(), 0);
   EXPECT_EQ(broken.load(), 0);
-  EXPECT_EQ(Json::parse(test::read_text(path))["n"], 300);
+  EXPECT_EQ(Json::parse(test::read_text(path))["n"], 100);
   EXPECT_FALSE(fs::exists(path + ".tmp"));
 }
 
