@@ -231,6 +231,43 @@ def test_hisc4d_sync_and_eval(sim_capture, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert max(report["sync_error_s"].values()) <= 0.002
     assert report["calib"]["gravity_error_deg"] < 0.5
+    assert "persons" not in report
+
+    # the true motion, moved into W and written as a method's result: its errors are the calibration's alone
+    truth_result(sim_capture, out, doc).save(out)
+    capsys.readouterr()
+    assert main(["eval", str(out), "--gt", str(sim_capture), "--json", "--no-progress"]) == 0
+    m = json.loads(capsys.readouterr().out)["persons"]["wearer"]["truth"]
+    assert m["mpjpe_m"] < 0.02 and m["per_vertex_m"] < 0.02
+    assert m["gle_m"] < 2.0 and m["cd_foot_m"] < 0.03 and m["l_coll_m"] < 1.0 and 0.1 < m["acc_mps2"] < 10.0
+    assert main(["eval", str(out), "--gt", str(sim_capture), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "sync error wearer" in text and "wearer truth" in text and "mpjpe" in text
+
+
+def truth_result(sim_capture: Path, out: Path, sync_doc: dict):
+    """The simulator's wearer at the LiDAR frame times, carried into the calibrated W (tests only)."""
+    import torch
+
+    from hisc4d.body.layer import BodyModel
+    from hisc4d.metrics.results import PersonResult
+
+    gt = np.load(sim_capture / "gt.npz")
+    calib = json.loads((out / "calib.json").read_text())
+    w_from_sim = np.array(calib["world_T_lidar0"]) @ np.linalg.inv(gt["frame_world_T_lidar"][0])
+    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
+    lidar_t = np.load(out / "wearer_at_lidar.npz")["lidar_time_s"]
+    idx = np.clip(np.round((lidar_t - t0) * 100).astype(int), 0, len(gt["times_s"]) - 1)
+    poses, trans = gt["wearer_poses"][idx].copy(), gt["wearer_trans"][idx]
+    r = w_from_sim[:3, :3]
+    poses[:, :3] = (Rotation.from_matrix(r) * Rotation.from_rotvec(poses[:, :3])).as_rotvec()
+    body = BodyModel.load(dtype=torch.float64)
+    with torch.no_grad():
+        j0 = body(torch.zeros(1, 72, dtype=torch.float64), torch.as_tensor(gt["wearer_betas"])).joints[0, 0].numpy()
+    trans = (trans + j0) @ r.T + w_from_sim[:3, 3] - j0
+    # the 100 Hz sample nearest each frame: within 5 ms of the frame's time
+    return PersonResult("wearer", "truth", gt["times_s"][idx] + t0, poses, trans, gt["wearer_betas"],
+                        np.ones(len(idx), bool))
 
 
 def test_hisc4d_sync_without_a_trajectory_says_what_to_give(sim_capture, tmp_path, capsys):
