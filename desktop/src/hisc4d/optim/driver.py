@@ -126,8 +126,9 @@ def lidar_to_head(kin: BodyKinematics, person: PersonInput, device) -> np.ndarra
 
 def optimize(people: list[PersonInput], scene: SceneInput, config: OptimConfig | None = None,
              out_dir: str | Path | None = None, body: BodyModel | None = None, device: str | torch.device | None = None,
-             progress: bool = True) -> dict[str, PersonResult]:
-    """Refine every person's motion; with out_dir, each finished window is saved there and a rerun resumes."""
+             progress: bool = True, field: SceneField | None = None) -> dict[str, PersonResult]:
+    """Refine every person's motion; with out_dir, each finished window is saved there and a rerun resumes.
+    `field`: a scene distance field already built for these people (`build_scene_field`)."""
     config = config or load_config()
     body = body or BodyModel.load()
     device = torch.device(device) if device is not None else default_device()
@@ -136,7 +137,7 @@ def optimize(people: list[PersonInput], scene: SceneInput, config: OptimConfig |
         out.mkdir(parents=True, exist_ok=True)
     for p in people:
         p.check()
-    field = build_scene_field(scene, people, config, device)
+    field = field if field is not None else build_scene_field(scene, people, config, device)
     results = {}
     for person_index, person in enumerate(people):
         results[person.name] = _optimize_person(person, person_index, field, config, body, device, out, progress)

@@ -95,9 +95,11 @@ def lidar_points(vertices: np.ndarray, faces: np.ndarray, world_T_lidar: np.ndar
             el = np.arcsin(local[:, 2] / r)
             az = np.arctan2(local[:, 1], local[:, 0])
             row = np.round((el + half) / (2 * half) * (rows - 1)).astype(int)
-            col = np.round(az / (2 * np.pi) * cols).astype(int)
-            cells = {(a + da, b + db) for a, b in zip(row, col) for da in (-1, 0, 1) for db in (-1, 0, 1)}
-            cells = np.array([c for c in cells if 0 <= c[0] < rows])
+            col = np.round(az / (2 * np.pi) * cols).astype(int) % cols
+            code = np.unique(row * (cols + 2) + col)
+            near = (code[:, None] + (np.arange(-1, 2)[:, None] * (cols + 2) + np.arange(-1, 2)).ravel()).ravel()
+            cells = np.stack(np.divmod(np.unique(near), cols + 2), 1)
+            cells = cells[(cells[:, 0] >= 0) & (cells[:, 0] < rows)]
             if len(cells) == 0:
                 continue
             e = -half + cells[:, 0] * (2 * half) / (rows - 1)
