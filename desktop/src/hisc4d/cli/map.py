@@ -1,0 +1,61 @@
+"""`hisc4d map`: SLAM of a capture with loop closure, the global map and the scene mesh (docs/refine.md, SLAM)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hisc4d.errors import HiscError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "map",
+        help="SLAM with loop closure: trajectory, global map and scene mesh of a capture",
+        description="Run the LiDAR-inertial odometry (hisc-odom) over CAPTURE (a capture folder, a pcap with its "
+        ".json, or the device's LCM log), then keyframes, Scan Context loop candidates verified by ICP, pose graph "
+        "optimisation, the voxel map and its Poisson mesh. OUT gets traj_odom.txt, traj_slam.txt (TUM), "
+        "keyframes.npz, keyframe_clouds.npz, loops.json, map.ply, scene_mesh.ply, trajectory_top.png and "
+        "timing.json; a rerun reuses what OUT already holds (--force recomputes).",
+    )
+    p.add_argument("capture", type=Path, help="capture folder, pcap or LCM log")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the folder to write (cache of every stage)")
+    p.add_argument("--odom", type=Path, help="use this TUM trajectory (pose at scan end, sensor clock) instead "
+                   "of running hisc-odom")
+    p.add_argument("--odom-bin", type=Path, help="the hisc-odom executable (default: $HISC_ODOM, build/bin)")
+    p.add_argument("--keyframe-distance", type=float, default=1.0, help="m between keyframes (default 1.0)")
+    p.add_argument("--keyframe-angle", type=float, default=10.0, help="degrees between keyframes (default 10)")
+    p.add_argument("--voxel", type=float, default=0.05, help="map voxel in m (default 0.05)")
+    p.add_argument("--sc-threshold", type=float, default=0.2, help="Scan Context distance to accept (default 0.2)")
+    p.add_argument("--no-mesh", action="store_true", help="skip the scene mesh")
+    p.add_argument("--force", action="store_true", help="recompute every stage")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from hisc4d.slam.pipeline import SlamParams, run_slam, summary
+
+    if not args.capture.exists():
+        raise HiscError(f"{args.capture}: no such capture")
+    if args.odom is not None and not args.odom.is_file():
+        raise HiscError(f"{args.odom}: no such trajectory file (--odom)")
+    for name in ("keyframe_distance", "keyframe_angle", "voxel", "sc_threshold"):
+        if not getattr(args, name) > 0:
+            raise HiscError(f"map: --{name.replace('_', '-')} must be positive")
+    if args.output.exists() and not args.output.is_dir():
+        raise HiscError(f"{args.output}: not a folder")
+    base = SlamParams()
+    params = SlamParams(
+        keyframes=replace(base.keyframes, distance_m=args.keyframe_distance, angle_deg=args.keyframe_angle),
+        scan_context=replace(base.scan_context, threshold=args.sc_threshold),
+        loops=base.loops,
+        map=replace(base.map, voxel_m=args.voxel),
+        mesh=not args.no_mesh,
+    )
+    result = run_slam(args.capture, args.output, odom_tum=args.odom, odom_bin=args.odom_bin, params=params,
+                      force=args.force, progress=not args.no_progress)
+    print(f"{args.capture}: {summary(result)}")
+    return 0

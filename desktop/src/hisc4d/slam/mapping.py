@@ -1,0 +1,106 @@
+"""The global map and the scene mesh.
+
+Map: every keyframe's deskewed cloud placed by its optimised level frame, one averaged point per voxel; a voxel
+seen from fewer than `min_keyframes` keyframes is dropped (people walking through leave such one-off traces).
+Normals point towards the sensors that saw each voxel (the average view direction), so the Poisson surface
+(Open3D) has its outside where the sensor was; its low-density and far-from-map parts are trimmed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from hisc4d.slam.keyframes import KeyframeCloud, voxel_keys
+from hisc4d.slam.trajectory import transform_points
+
+
+@dataclass(frozen=True)
+class MapParams:
+    voxel_m: float = 0.05
+    min_keyframes: int = 2
+    normal_radius_m: float = 0.2
+    poisson_depth: int = 9
+    mesh_voxel_m: float = 0.1         # the map is thinned to this for the surface fit
+    density_quantile: float = 0.02
+    max_mesh_distance_m: float = 0.1  # mesh vertices farther than this from every map point are cut
+
+
+@dataclass
+class GlobalMap:
+    points: np.ndarray   # (N, 3)
+    normals: np.ndarray  # (N, 3) unit, towards the observing sensors
+    seen_by: np.ndarray  # (N,) keyframes that saw each voxel
+
+
+def build_map(clouds: list[KeyframeCloud], poses: np.ndarray, p: MapParams = MapParams()) -> GlobalMap:
+    """Voxel-averaged union of the keyframe clouds (each in its level frame) placed at world_T_level `poses`."""
+    pts, views, keys, kf_keys = [], [], [], []
+    for cloud, pose in zip(clouds, poses):
+        w = transform_points(pose, cloud.points.astype(np.float64))
+        k = voxel_keys(w, p.voxel_m)
+        pts.append(w)
+        views.append(cloud.views.astype(np.float64) @ pose[:3, :3].T)
+        keys.append(k)
+        kf_keys.append(np.unique(k))
+    if not pts:
+        return GlobalMap(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64))
+    pts, views, keys = np.vstack(pts), np.vstack(views), np.concatenate(keys)
+    uniq, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    seen_keys, seen = np.unique(np.concatenate(kf_keys), return_counts=True)
+    seen_by = seen[np.searchsorted(seen_keys, uniq)]
+
+    def mean(a: np.ndarray) -> np.ndarray:
+        return np.stack([np.bincount(inverse, weights=a[:, i], minlength=len(uniq)) for i in range(3)], 1)
+
+    centres = mean(pts) / counts[:, None]
+    view = mean(views)
+    keep = seen_by >= p.min_keyframes
+    centres, view, seen_by = centres[keep], view[keep], seen_by[keep]
+    view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-9)
+    normals = oriented_normals(centres, view, p.normal_radius_m)
+    return GlobalMap(centres, normals, seen_by)
+
+
+def oriented_normals(points: np.ndarray, views: np.ndarray, radius: float) -> np.ndarray:
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=30))
+    n = np.asarray(pcd.normals)
+    flip = np.einsum("ij,ij->i", n, views) < 0
+    n[flip] *= -1
+    return n
+
+
+def write_map(path, m: GlobalMap) -> None:
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(m.points))
+    pcd.normals = o3d.utility.Vector3dVector(m.normals)
+    o3d.io.write_point_cloud(str(path), pcd)
+
+
+def read_map(path) -> GlobalMap:
+    pcd = o3d.io.read_point_cloud(str(path))
+    pts = np.asarray(pcd.points)
+    normals = np.asarray(pcd.normals) if pcd.has_normals() else np.zeros_like(pts)
+    return GlobalMap(pts, normals, np.zeros(len(pts), np.int64))
+
+
+def scene_mesh(m: GlobalMap, p: MapParams = MapParams()) -> o3d.geometry.TriangleMesh:
+    """Screened Poisson surface of the map (oriented normals), trimmed where the map gives it no support: the
+    lowest-density vertices and those farther than `max_mesh_distance_m` from every map point."""
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(m.points))
+    pcd.normals = o3d.utility.Vector3dVector(m.normals)
+    pcd = pcd.voxel_down_sample(p.mesh_voxel_m)
+    pcd.normalize_normals()
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=p.poisson_depth)
+    densities = np.asarray(densities)
+    verts = np.asarray(mesh.vertices)
+    far, _ = cKDTree(m.points).query(verts, distance_upper_bound=p.max_mesh_distance_m)
+    cut = (densities < np.quantile(densities, p.density_quantile)) | ~np.isfinite(far)
+    mesh.remove_vertices_by_mask(cut)
+    mesh.remove_unreferenced_vertices()
+    mesh.compute_vertex_normals()
+    return mesh

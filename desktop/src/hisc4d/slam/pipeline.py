@@ -1,0 +1,230 @@
+"""`hisc4d map`: odometry -> keyframes -> Scan Context loops -> pose graph -> map -> mesh, each stage cached in the
+output folder so that a rerun (or the next stage of the refiner) starts from what is there.
+
+OUT/traj_odom.txt   the front end's trajectory (TUM, sensor clock, pose at scan end)
+OUT/keyframes.npz   keyframe times, frame ids, odometry and optimised level frames, levelling, descriptors
+OUT/keyframe_clouds.npz  their deskewed clouds (level frames), the map's source
+OUT/loops.json      every verified candidate (accepted or not) with its ICP fitness and RMSE
+OUT/traj_slam.txt   the trajectory after loop closure (TUM, gravity-levelled world)
+OUT/map.ply         the global map with normals;  OUT/scene_mesh.ply  its Poisson surface
+OUT/trajectory_top.png  top view before/after loop closure;  OUT/timing.json  seconds per stage
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+from tqdm import tqdm
+
+from hisc4d.errors import HiscError
+from hisc4d.slam import keyframes as kf
+from hisc4d.slam.loop_closure import Loop, LoopParams, registration_cloud, verify_all
+from hisc4d.slam.mapping import GlobalMap, MapParams, build_map, read_map, scene_mesh, write_map
+from hisc4d.slam.odometry import run_odometry
+from hisc4d.slam.plots import plot_top_view
+from hisc4d.slam.pose_graph import corrected_trajectory, odometry_edges, optimise
+from hisc4d.slam.scan_context import ScanContextParams, descriptor, loop_candidates
+from hisc4d.slam.scans import ScanReader, find_capture, read_imu
+from hisc4d.slam.trajectory import Trajectory, read_tum, write_tum
+
+
+@dataclass(frozen=True)
+class SlamParams:
+    keyframes: kf.KeyframeParams = field(default_factory=kf.KeyframeParams)
+    scan_context: ScanContextParams = field(default_factory=ScanContextParams)
+    loops: LoopParams = field(default_factory=LoopParams)
+    map: MapParams = field(default_factory=MapParams)
+    mesh: bool = True
+    refine_edges: bool = True  # ICP-refined keyframe-to-keyframe edges (else the odometry's relative poses)
+
+
+@dataclass
+class Keyframes:
+    times: np.ndarray        # (K,) s
+    frame_ids: np.ndarray    # (K,)
+    levels: np.ndarray       # (K, 4, 4) world_T_level from the (levelled) odometry
+    descriptors: np.ndarray  # (K, rings, sectors)
+    levelling: np.ndarray    # 4x4 applied to the odometry's world
+    tilt_deg: float
+    clouds: list[kf.KeyframeCloud]
+    optimised: np.ndarray | None = None
+
+
+@dataclass
+class SlamResult:
+    out: Path
+    odom: Trajectory
+    slam: Trajectory
+    keyframes: Keyframes
+    loops: list[Loop]
+    map: GlobalMap
+    timing: dict
+
+
+def save_keyframes(out: Path, k: Keyframes) -> None:
+    extra = {} if k.optimised is None else {"optimised_levels": k.optimised}
+    np.savez(out / "keyframes.npz", times=k.times, frame_ids=k.frame_ids, levels=k.levels,
+             descriptors=k.descriptors, levelling=k.levelling, tilt_deg=k.tilt_deg, **extra)
+    sizes = np.array([len(c.points) for c in k.clouds])
+    np.savez(out / "keyframe_clouds.npz", sizes=sizes,
+             points=np.vstack([c.points for c in k.clouds]) if k.clouds else np.zeros((0, 3), np.float32),
+             views=np.vstack([c.views for c in k.clouds]) if k.clouds else np.zeros((0, 3), np.float32))
+
+
+def load_keyframes(out: Path) -> Keyframes:
+    a = np.load(out / "keyframes.npz")
+    c = np.load(out / "keyframe_clouds.npz")
+    bounds = np.r_[0, np.cumsum(c["sizes"])]
+    clouds = [kf.KeyframeCloud(c["points"][s:e], c["views"][s:e]) for s, e in zip(bounds[:-1], bounds[1:])]
+    return Keyframes(a["times"], a["frame_ids"], a["levels"], a["descriptors"], a["levelling"],
+                     float(a["tilt_deg"]), clouds, a["optimised_levels"] if "optimised_levels" in a else None)
+
+
+def loops_to_json(loops: list[Loop]) -> list[dict]:
+    return [{"query": lp.query, "match": lp.match, "scan_context_distance": lp.sc_distance,
+             "fitness": lp.fitness, "rmse_m": lp.rmse_m, "accepted": lp.accepted,
+             "match_T_query": lp.match_T_query.tolist(), "information": lp.information.tolist()} for lp in loops]
+
+
+def loops_from_json(items: list[dict]) -> list[Loop]:
+    return [Loop(d["query"], d["match"], d["scan_context_distance"], d["fitness"], d["rmse_m"],
+                 np.array(d["match_T_query"]), np.array(d["information"]), d["accepted"]) for d in items]
+
+
+def make_keyframes(capture: Path, odom: Trajectory, p: SlamParams, progress: bool) -> Keyframes:
+    files = find_capture(capture)
+    reader = ScanReader(files)
+    imu = read_imu(capture, files, reader.info)
+    levelling, tilt = kf.gravity_levelling(odom, imu, kf.sensor_T_imu(reader.info))
+    level_odom = odom.transformed(levelling)
+    chosen = kf.select_keyframes(level_odom, p.keyframes.distance_m, p.keyframes.angle_deg)
+    wanted = level_odom.times[chosen]
+    times, ids, levels, descs, clouds = [], [], [], [], []
+    with tqdm(total=len(wanted), desc="keyframes", unit="kf", disable=not progress or None, leave=False) as bar:
+        for scan in reader.read(wanted):
+            i = int(np.argmin(np.abs(wanted - scan.end_time)))
+            level = kf.level_frame(level_odom.at(wanted[i])[0])
+            cloud = kf.deskewed_cloud(scan, level_odom, level, p.keyframes)
+            times.append(wanted[i])
+            ids.append(scan.frame_id)
+            levels.append(level)
+            descs.append(descriptor(cloud.points.astype(np.float64), p.scan_context))
+            clouds.append(cloud)
+            bar.update()
+    if reader.damage:
+        print(f"hisc4d: warning: {reader.damage}")
+    if len(times) < 2:
+        raise HiscError(f"{files.lidar}: only {len(times)} of the {len(wanted)} keyframe scans of the trajectory "
+                        "were found in the capture (is the trajectory from this capture?)")
+    order = np.argsort(times)
+    return Keyframes(np.array(times)[order], np.array(ids)[order], np.stack(levels)[order],
+                     np.stack(descs)[order], levelling, tilt, [clouds[i] for i in order])
+
+
+def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None = None,
+             odom_bin: str | Path | None = None, params: SlamParams = SlamParams(), force: bool = False,
+             progress: bool = True) -> SlamResult:
+    capture, out = Path(capture), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    timing_path = out / "timing.json"
+    timing = {} if force or not timing_path.is_file() else json.loads(timing_path.read_text())
+
+    def fresh(*names: str) -> bool:
+        return force or not all((out / n).is_file() for n in names)
+
+    def timed(name: str, t0: float) -> None:
+        timing[name] = round(time.perf_counter() - t0, 3)
+        timing_path.write_text(json.dumps(timing, indent=1))
+
+    odom_path = out / "traj_odom.txt"
+    if fresh("traj_odom.txt"):
+        t0 = time.perf_counter()
+        if odom_tum is not None:
+            odom = read_tum(odom_tum)
+            shutil.copyfile(odom_tum, odom_path)
+        else:
+            odom = run_odometry(capture, find_capture(capture), odom_path, odom_bin)
+            timed("odometry", t0)
+        force = True  # every later stage depends on it
+    odom = read_tum(odom_path)
+
+    t0 = time.perf_counter()
+    if fresh("keyframes.npz", "keyframe_clouds.npz"):
+        keys = make_keyframes(capture, odom, params, progress)
+        save_keyframes(out, keys)
+        timed("keyframes", t0)
+        force = True
+    else:
+        keys = load_keyframes(out)
+
+    t0 = time.perf_counter()
+    reg_clouds = None
+
+    def registration_clouds():
+        nonlocal reg_clouds
+        if reg_clouds is None:
+            reg_clouds = [registration_cloud(c.points, params.loops.voxel_m) for c in keys.clouds]
+        return reg_clouds
+
+    if fresh("loops.json"):
+        candidates = loop_candidates(keys.descriptors, keys.times, params.scan_context)
+        with tqdm(total=len(candidates), desc="loop checks", unit="pair", disable=not progress or None,
+                  leave=False) as bar:
+            loops = verify_all(candidates, registration_clouds(), keys.levels, params.loops, bar.update)
+        (out / "loops.json").write_text(json.dumps(loops_to_json(loops)))
+        timed("loops", t0)
+        force = True
+    else:
+        loops = loops_from_json(json.loads((out / "loops.json").read_text()))
+
+    t0 = time.perf_counter()
+    level_odom = odom.transformed(keys.levelling)
+    if fresh("traj_slam.txt") or keys.optimised is None:
+        with tqdm(total=len(keys.times) - 1, desc="keyframe edges", unit="edge", disable=not progress or None,
+                  leave=False) as bar:
+            edges = odometry_edges(registration_clouds(), keys.levels, params.refine_edges, progress=bar.update)
+        keys.optimised = optimise(keys.levels, edges, loops)
+        slam = corrected_trajectory(level_odom, keys.times, keys.levels, keys.optimised)
+        write_tum(out / "traj_slam.txt", slam, "hisc4d map: after loop closure, gravity-levelled world")
+        save_keyframes(out, keys)
+        timed("pose_graph", t0)
+        force = True
+    else:
+        slam = read_tum(out / "traj_slam.txt")
+
+    t0 = time.perf_counter()
+    if fresh("map.ply"):
+        gmap = build_map(keys.clouds, keys.optimised, params.map)
+        write_map(out / "map.ply", gmap)
+        timed("map", t0)
+        force = True
+    else:
+        gmap = read_map(out / "map.ply")
+
+    t0 = time.perf_counter()
+    if params.mesh and fresh("scene_mesh.ply"):
+        mesh = scene_mesh(gmap, params.map)
+        o3d.io.write_triangle_mesh(str(out / "scene_mesh.ply"), mesh)
+        timed("mesh", t0)
+
+    t0 = time.perf_counter()
+    plot_top_view(out / "trajectory_top.png", level_odom, slam, keys.optimised[:, :3, 3], loops,
+                  capture.name, gmap.points)
+    timed("plot", t0)
+    return SlamResult(out, odom, slam, keys, loops, gmap, timing)
+
+
+def summary(r: SlamResult) -> str:
+    accepted = sum(lp.accepted for lp in r.loops)
+    return (f"{len(r.odom)} poses, {len(r.keyframes.times)} keyframes (levelled by {r.keyframes.tilt_deg:.1f} deg), "
+            f"{accepted} loops of {len(r.loops)} candidates, map {len(r.map.points):,} points -> {r.out}")
+
+
+def params_dict(p: SlamParams) -> dict:
+    return asdict(p)
