@@ -8,6 +8,7 @@ io/ouster/encode.py (real packets). This module only wires them and writes the f
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from hisc4d.io.capture_log import CaptureLogWriter
 from hisc4d.io.ouster.encode import sensor_info_for_simulation
 from hisc4d.io.pcap import PcapWriter
 from hisc4d.paths import COMMON_DIR
-from hisc4d.sim.lidar import LidarNoise, frame_packets, imu_packets, simulate_frames, simulate_imu
+from hisc4d.sim.lidar import LidarNoise, column_times, frame_packets, imu_packets, simulate_frames, simulate_imu
 from hisc4d.mocap.bvh import write_bvh
 from hisc4d.mocap.pns_datagram import encode_binary
 from hisc4d.sim.motion import PersonMotion, inertial_suit_errors, pn_studio_frames, script_capture
@@ -77,27 +78,40 @@ def person_pose_function(times: np.ndarray, world_T: np.ndarray):
     return pose_at
 
 
+def frame_sample(times: np.ndarray, column_times_s: np.ndarray) -> int:
+    """Bodies move little within one 50 ms frame: posed once, at the 100 Hz sample of the frame's middle."""
+    t = float(column_times_s[len(column_times_s) // 2])
+    return int(np.clip(np.searchsorted(times, t), 0, len(times) - 1))
+
+
 class BodyScene:
     """The static scene (built once) and both bodies (re-posed every LiDAR frame), cast against together."""
 
     CHUNK = 64  # bodies are posed this many frames at a time: one batched forward pass instead of many
+    BOX_MARGIN_M = 0.01  # a body's box is grown by this before the ray test, so the test never drops a hit
 
     def __init__(self, scene: Scene, body: BodyModel, people: list[PersonMotion], times: np.ndarray,
-                 clothing_offset_m: list[float]):
+                 clothing_offset_m: list[float], frame_samples: np.ndarray | None = None):
         self.static = o3d.t.geometry.RaycastingScene()
         self.static.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
                                   o3d.core.Tensor(scene.faces.astype(np.uint32)))
         self.body, self.people, self.times = body, people, times
         self.offset = clothing_offset_m
+        # The 100 Hz samples the frames will ask for (frame_sample), posed CHUNK at a time; default: all.
+        self.frame_samples = np.unique(frame_samples) if frame_samples is not None else np.arange(len(times))
         self.faces = o3d.core.Tensor(body.faces.numpy().astype(np.uint32))
         self.dynamic = None
+        self.boxes: list[np.ndarray] = []
         self._cache: dict[int, list[np.ndarray]] = {}
 
     def _posed(self, i: int) -> list[np.ndarray]:
         """Both bodies' vertices at 100 Hz sample i (clothes over the skin of the second person)."""
         if i not in self._cache:
             self._cache.clear()
-            idx = np.arange(i, min(i + self.CHUNK, len(self.times)))
+            at = int(np.searchsorted(self.frame_samples, i))
+            idx = self.frame_samples[at : at + self.CHUNK]
+            if len(idx) == 0 or idx[0] != i:
+                idx = np.array([i])
             per_person = []
             with torch.no_grad():
                 for p, person in enumerate(self.people):
@@ -113,23 +127,41 @@ class BodyScene:
         return self._cache[i]
 
     def place_bodies(self, frame_start_s: float, column_times_s: np.ndarray) -> None:
-        # Bodies move little within one 50 ms frame: posed once, at the frame's middle.
-        t = float(column_times_s[len(column_times_s) // 2])
-        i = int(np.clip(np.searchsorted(self.times, t), 0, len(self.times) - 1))
         self.dynamic = o3d.t.geometry.RaycastingScene()
-        for v in self._posed(i):
+        self.boxes = []
+        for v in self._posed(frame_sample(self.times, column_times_s)):
             self.dynamic.add_triangles(o3d.core.Tensor(np.ascontiguousarray(v, np.float32)), self.faces)
+            self.boxes.append(np.stack([v.min(axis=0) - self.BOX_MARGIN_M, v.max(axis=0) + self.BOX_MARGIN_M]))
+
+    def _may_hit_a_body(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Rays that pass through a body's (grown) bounding box: only these can hit a body (slab test)."""
+        # A zero component becomes a tiny one of the same meaning: the test stays exact and free of NaN.
+        inverse = [1.0 / np.where(directions[:, k] == 0, 1e-30, directions[:, k]) for k in range(3)]
+        hit = np.zeros(len(origins), bool)
+        for lo, hi in self.boxes:
+            near, far = np.full(len(origins), -np.inf), np.full(len(origins), np.inf)
+            for k in range(3):
+                a, b = (lo[k] - origins[:, k]) * inverse[k], (hi[k] - origins[:, k]) * inverse[k]
+                np.maximum(near, np.minimum(a, b), out=near)
+                np.minimum(far, np.maximum(a, b), out=far)
+            hit |= (near <= far) & (far >= 0)
+        return hit
 
     def raycast(self, origins: np.ndarray, directions: np.ndarray):
-        # The wearer's own body surrounds the sensor, so every ray may hit a body: cast all against both.
-        rays = o3d.core.Tensor(np.hstack([origins, directions]).astype(np.float32))
-        a = self.static.cast_rays(rays)
-        b = self.dynamic.cast_rays(rays)
-        ta, tb = a["t_hit"].numpy().astype(np.float64), b["t_hit"].numpy().astype(np.float64)
+        # The wearer's own body surrounds the sensor, so any ray may hit a body: those through a body's box are
+        # cast against both bodies too (the others would miss them).
+        rays = np.concatenate([origins, directions], axis=1, dtype=np.float32)
+        a = self.static.cast_rays(o3d.core.Tensor(rays))
+        ta = a["t_hit"].numpy().astype(np.float64)
+        hit = a["primitive_ids"].numpy().astype(np.int64)
+        near = np.flatnonzero(self._may_hit_a_body(origins, directions))
+        b = self.dynamic.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays[near])))
+        tb = b["t_hit"].numpy().astype(np.float64)
         body = b["geometry_ids"].numpy().astype(np.int64) + 1
-        hit = np.where(tb < ta, BODY_ID_BASE * body + b["primitive_ids"].numpy().astype(np.int64),
-                       a["primitive_ids"].numpy().astype(np.int64))
-        return np.minimum(ta, tb), hit
+        closer = tb < ta[near]
+        hit[near[closer]] = BODY_ID_BASE * body[closer] + b["primitive_ids"].numpy().astype(np.int64)[closer]
+        ta[near[closer]] = tb[closer]
+        return ta, hit
 
 
 def pn_studio_streams(out: Path, rig: dict, people: list[PersonMotion], body: BodyModel, rate_hz: float,
@@ -168,28 +200,8 @@ def route_prefix(points: np.ndarray, length_m: float) -> np.ndarray:
     return np.vstack([out, out[-2::-1]])
 
 
-def _script_within(scene: Scene, floor_under, duration_s: float, seed: int, body: BodyModel):
-    """The protocol on as much of the route as the duration allows at a comfortable walking pace."""
-    full = np.linalg.norm(np.diff(scene.route.points[:, :2], axis=0), axis=1).sum()
-    length = full
-    for _ in range(12):
-        route = scene.route.points if length >= full else route_prefix(scene.route.points, length / 2)
-        try:
-            return script_capture(route, floor_under, scene.start.position[:2], scene.start.yaw, duration_s, seed,
-                                  body=body)
-        except ValueError:
-            length *= 0.7  # too far for the time: walk less of the route
-    raise HiscError(f"sim: {duration_s:.0f} s is too short for the capture protocol in {scene.name}")
-
-
-def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str | Path,
-                     progress: bool = True) -> SimResult:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
-    rig = json.loads(RIG_FILE.read_text())
-    scene = make_scene(scene_name, seed)
-
+def scene_floor(scene: Scene):
+    """floor_under(x, y, near_z=None) -> the scene's floor height, for script_capture."""
     route_tree = cKDTree(scene.route.points[:, :2])
 
     def floor_under(x, y=None, near_z=None):
@@ -200,6 +212,44 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
         h = floor_height(scene, np.column_stack([xy, z]))
         return np.where(np.isnan(h), z, h)  # off the floor (under furniture, past a wall): the route's level
 
+    return floor_under
+
+
+def _script_within(scene: Scene, floor_under, duration_s: float, seed: int, body: BodyModel):
+    """The protocol on as much of the route as the duration allows at a comfortable walking pace."""
+    full = np.linalg.norm(np.diff(scene.route.points[:, :2], axis=0), axis=1).sum()
+    length = full
+    obstacles = o3d.t.geometry.RaycastingScene()  # what is not floor: the side-by-side walk keeps clear of it
+    solid = ~scene.walkable_mask | (scene.face_normals()[:, 2] < 0.5)
+    obstacles.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
+                            o3d.core.Tensor(scene.faces[solid].astype(np.uint32)))
+
+    def clearance(points):
+        return obstacles.compute_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy()
+
+    for _ in range(12):
+        route = scene.route.points if length >= full else route_prefix(scene.route.points, length / 2)
+        try:
+            return script_capture(route, floor_under, scene.start.position[:2], scene.start.yaw, duration_s, seed,
+                                  body=body, clearance=clearance)
+        except ValueError:
+            length *= 0.7  # too far for the time: walk less of the route
+    raise HiscError(f"sim: {duration_s:.0f} s is too short for the capture protocol in {scene.name}")
+
+
+def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str | Path,
+                     progress: bool = True, pcap: bool = True) -> SimResult:
+    """The capture in out_dir (docs/simulation.md). Without `pcap` the lidar datagrams go to the log only (half
+    the disk); an ouster.pcap left in out_dir by an earlier run is removed, so that the folder holds one capture."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not pcap:
+        (out / "ouster.pcap").unlink(missing_ok=True)
+    rng = np.random.default_rng(seed)
+    rig = json.loads(RIG_FILE.read_text())
+    scene = make_scene(scene_name, seed)
+
+    floor_under = scene_floor(scene)
     body = BodyModel.load(dtype=torch.float32)
     motion = _script_within(scene, floor_under, duration_s, seed, body)
     people = [motion.wearer, motion.second]
@@ -222,9 +272,11 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
     world_T_lidar = world_T_head @ head_T_lidar(rig)
     lidar_pose_at = person_pose_function(times, world_T_lidar)
 
-    bodies = BodyScene(scene, body, people, times, clothing_offset_m=[0.0, float(rng.uniform(0.01, 0.03))])
     n_frames = int(np.floor((times[-1] - times[0]) * info.fps)) - 1
-    frame_poses, frame_ids, frame_times, second_visible = [], [], [], []
+    frame_samples = [frame_sample(times, column_times(info, float(times[0]) + k / info.fps)) for k in range(n_frames)]
+    bodies = BodyScene(scene, body, people, times, clothing_offset_m=[0.0, float(rng.uniform(0.01, 0.03))],
+                       frame_samples=np.array(frame_samples))
+    frame_poses, frame_ids, frame_times, second_visible, wearer_visible = [], [], [], [], []
     lidar_count = imu_count = 0
     imu = simulate_imu(info, lidar_pose_at, float(times[0]) + 0.01, float(times[-1] - times[0]) - 0.02, rng=rng,
                        accel_bias_mps2=rng.normal(0, 0.05, 3), gyro_bias_rps=rng.normal(0, 0.002, 3),
@@ -233,7 +285,8 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
     # Everything that is not lidar, in time order, written between the lidar packets as a receiver logs it.
     others = sorted([(float(t), "imu", p) for t, p in zip(imu.time_s, imu_packets(imu))]
                     + [(e[0], "mocap", e) for e in mocap_events], key=lambda e: e[0])
-    with PcapWriter(out / "ouster.pcap") as pcap, CaptureLogWriter(out / "capture.lcm") as log:
+    with (PcapWriter(out / "ouster.pcap") if pcap else nullcontext()) as pcap_file, \
+            CaptureLogWriter(out / "capture.lcm") as log:
         next_other = 0
 
         def write_others_until(t_limit: float) -> None:
@@ -243,6 +296,8 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
                 mono, real = host_times(t)
                 if kind == "imu":
                     log.imu(item, info.udp_port_imu, mono, real)
+                    if pcap_file is not None:  # a sensor's pcap holds both of its streams
+                        pcap_file.write(real, 7503, info.udp_port_imu, item)
                     imu_count += 1
                 else:
                     log.mocap(item[4], rig["pnstudio_port"], mono, real, item[1], item[2], item[3])
@@ -274,13 +329,15 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
                 t = float(frame.column_time_s[min(c + info.columns_per_packet - 1, info.columns_per_frame - 1)])
                 write_others_until(t)
                 mono, real = host_times(t)
-                pcap.write(real, 7502, info.udp_port_lidar, packet)
+                if pcap_file is not None:
+                    pcap_file.write(real, 7502, info.udp_port_lidar, packet)
                 log.lidar(packet, info.udp_port_lidar, mono, real)
                 lidar_count += 1
             frame_poses.append(frame.world_T_sensor[-1])
             frame_ids.append(frame.frame_id)
             frame_times.append(frame.column_time_s)
             second_visible.append(np.flatnonzero(frame.hit_id // BODY_ID_BASE == 2))
+            wearer_visible.append(np.flatnonzero(frame.hit_id // BODY_ID_BASE == 1))
         write_others_until(float("inf"))
 
     write_ply(scene, out / "scene.ply")
@@ -304,5 +361,7 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
         # per-frame counts, so the file loads without pickles.
         second_visible_pixels=np.concatenate(second_visible) if second_visible else np.zeros(0, np.int64),
         second_visible_counts=np.array([len(v) for v in second_visible], np.int64),
+        wearer_visible_pixels=np.concatenate(wearer_visible) if wearer_visible else np.zeros(0, np.int64),
+        wearer_visible_counts=np.array([len(v) for v in wearer_visible], np.int64),
     )
     return SimResult(out, len(frame_ids), lidar_count, imu_count, float(times[-1] - times[0]), suits)
