@@ -20,6 +20,7 @@ import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
 
 from hisc4d.body.model_file import JOINT_NAMES, PARENTS
@@ -170,6 +171,8 @@ class LocalClip:
     stride: float = 0.0     # m of forward travel over the clip (gait cycles)
     cycles: int = 1
     left_swing_phase: float = 0.0  # clip phase (0-1) in the middle of the left foot's first swing
+    sway: np.ndarray | None = None  # (F, 2) pelvis xy off a steady walk along +X (gait cycles): the sway and
+    # surge that keep the clip's standing foot still
 
 
 def gait_phase(speed: np.ndarray, rate: float, gait: "LocalClip") -> np.ndarray:
@@ -242,8 +245,12 @@ def gait_cycle(body, shape: ShapedBody, cycles: int = 2) -> LocalClip:
     left_up = np.flatnonzero(~clip.contact[:-1, 0])
     run = left_up[:np.argmax(np.diff(np.r_[left_up, 10 ** 9]) > 1) + 1]
     swing_phase = float(run.mean() / (b - a)) if run.size else 0.0
+    stride = float(np.linalg.norm(travel[:2]))
+    moved = ((motion.trans[a:b + 1] - motion.trans[a]) @ R_WORLD_SMPL.T)[:, :2] @ rot_z(heading)[:2, :2]
+    sway = moved - u[:, None] * np.array([stride, 0.0])
+    sway = sway[drop] - sway[drop].mean(axis=0)
     return LocalClip(clip.root[drop], clip.body[drop], clip.height[drop], clip.contact[drop], clip.rate,
-                     float(np.linalg.norm(travel[:2])), cycles, swing_phase)
+                     stride, cycles, swing_phase, sway)
 
 
 def jump_clip(shape: ShapedBody, apex_s: float) -> tuple[LocalClip, float]:
@@ -261,6 +268,12 @@ def jump_clip(shape: ShapedBody, apex_s: float) -> tuple[LocalClip, float]:
 
 def _sample(clip: LocalClip, frame: np.ndarray, cyclic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Root, body, height and contact at fractional clip frames."""
+    root, body, height, contact, _ = _sample_all(clip, frame, cyclic)
+    return root, body, height, contact
+
+
+def _sample_all(clip: LocalClip, frame: np.ndarray, cyclic: bool):
+    """Root, body, height, contact and sway (zero if the clip has none) at fractional clip frames."""
     f = clip.root.shape[0]
     i0 = np.floor(frame).astype(int)
     w = frame - i0
@@ -273,7 +286,9 @@ def _sample(clip: LocalClip, frame: np.ndarray, cyclic: bool) -> tuple[np.ndarra
     body = _nlerp(clip.body[i0], clip.body[i1], w[:, None])
     height = (1 - w) * clip.height[i0] + w * clip.height[i1]
     contact = np.where(w[:, None] < 0.5, clip.contact[i0], clip.contact[i1])
-    return root, body, height, contact
+    sway = np.zeros((len(frame), 2)) if clip.sway is None else \
+        (1 - w)[:, None] * clip.sway[i0] + w[:, None] * clip.sway[i1]
+    return root, body, height, contact, sway
 
 
 def a_pose(n: int, shape: ShapedBody) -> LocalClip:
@@ -306,33 +321,217 @@ WAVE_JOINTS = (J["right_shoulder"], J["right_elbow"], J["right_wrist"])
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# the route
+# the path: the route with rounded corners, walked by arc length, sharp corners turned in place
 
-class Path2D:
-    """A polyline on the floor, by arc length."""
+CORNER_CUT_M = 0.2          # a rounded corner passes at most this far inside the route's corner
+MAX_CORNER_RADIUS_M = 2.5
+MIN_CORNER_RADIUS_M = 0.25  # a corner that cannot be rounded wider than this is turned in place
+PIVOT_TURN_DEG = 120.0      # corners sharper than this are turned in place
+PATH_SAMPLE_M = 0.02
+LATERAL_ACCEL = 0.8         # m/s^2 on a curve
+WALK_ACCEL = 1.0            # m/s^2 starting and stopping
+MAX_WALK_TURN_RATE = np.radians(90.0)
+TURN_STEP_S = 0.45          # one step of a turn in place
+TURN_STEP_DEG = 75.0        # the most one foot turns in a step of a turn in place
+TURN_STEP_LIFT_M = 0.05     # how high a turning step lifts the foot
+STAIRS_SPEED = 0.6          # m/s over the ground on stairs and steep slopes
+SIDE_GAP_M = 0.8            # pelvis to pelvis, walking side by side or one behind the other
+BODY_CLEARANCE_M = 0.45     # pelvis axis to the nearest obstacle at the side
 
-    def __init__(self, points_xy: np.ndarray, z: np.ndarray | None = None):
-        keep = np.r_[True, np.linalg.norm(np.diff(points_xy, axis=0), axis=1) > 1e-6]
-        self.points = np.asarray(points_xy, float)[keep]
-        self.z = np.zeros(len(self.points)) if z is None else np.asarray(z, float)[keep]
-        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
-        self.s = np.r_[0.0, np.cumsum(seg)]
-        self.length = float(self.s[-1])
 
-    def at(self, s: np.ndarray) -> np.ndarray:
-        s = np.clip(s, 0.0, self.length)
-        return np.stack([np.interp(s, self.s, self.points[:, i]) for i in range(2)], axis=-1)
+def _wrap(a):
+    return (np.asarray(a, float) + np.pi) % (2 * np.pi) - np.pi
 
-    def height(self, s: np.ndarray) -> np.ndarray:
-        """The route's floor height at s (which storey a point of a multi-storey scene is on)."""
-        return np.interp(np.clip(s, 0.0, self.length), self.s, self.z)
 
-    def normal(self, s: np.ndarray) -> np.ndarray:
-        """Left normal of the segment at s."""
-        seg = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
-        d = self.points[seg + 1] - self.points[seg]
-        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-        return np.stack([-d[..., 1], d[..., 0]], axis=-1)
+@dataclass
+class SmoothPath:
+    """Dense samples of a route with rounded corners: where, which way along it, how curved, and the route's
+    floor height there; pivots are the corners turned in place (sample index, turn angle)."""
+    xy: np.ndarray         # (M, 2)
+    s: np.ndarray          # (M,) arc length
+    yaw: np.ndarray        # (M,) tangent direction, continuous (pivots included)
+    curvature: np.ndarray  # (M,) 1/m
+    u: np.ndarray          # (M,) arc length along the original polyline (to couple two walkers)
+    level_z: np.ndarray    # (M,)
+    pivots: list[tuple[int, float]]
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+
+def smooth_path(points_xy: np.ndarray, z: np.ndarray | None = None, u0: float = 0.0) -> SmoothPath:
+    """The polyline with each corner rounded by the widest arc that cuts it by at most CORNER_CUT_M and fits its
+    legs; corners sharper than PIVOT_TURN_DEG (or too tight to round) become pivots."""
+    points_xy = np.asarray(points_xy, float)
+    keep = np.r_[True, np.linalg.norm(np.diff(points_xy, axis=0), axis=1) > 1e-6]
+    pts = points_xy[keep]
+    zs = np.zeros(len(pts)) if z is None else np.asarray(z, float)[keep]
+    if len(pts) < 2:
+        raise ValueError("a path needs two distinct points")
+    seg = np.diff(pts, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    direction = seg / length[:, None]
+    heading = np.arctan2(direction[:, 1], direction[:, 0])
+    u_vertex = u0 + np.r_[0.0, np.cumsum(length)]
+    turn = _wrap(np.diff(heading))
+    # corner k (1..K-2): the tangent distance d_k its arc takes from each leg, and its radius
+    d = np.zeros(len(pts))
+    radius = np.zeros(len(pts))
+    pivot = np.zeros(len(pts), bool)
+    for k in range(1, len(pts) - 1):
+        th = abs(turn[k - 1])
+        if th < 1e-4:
+            continue
+        half = th / 2
+        r = min(MAX_CORNER_RADIUS_M, CORNER_CUT_M / (1 / np.cos(half) - 1) if th < np.pi - 1e-6 else 0.0,
+                0.5 * min(length[k - 1], length[k]) / np.tan(half) if th < np.pi - 1e-6 else 0.0)
+        if th > np.radians(PIVOT_TURN_DEG) or r < MIN_CORNER_RADIUS_M:
+            pivot[k] = True
+        else:
+            radius[k], d[k] = r, r * np.tan(half)
+    xy, yaw, curv, u, pivots = [], [], [], [], []
+    yaw_now = heading[0]
+
+    def line(a, b, ua, ub, h):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / PATH_SAMPLE_M)))
+        f = np.arange(n) / n
+        xy.append(a + f[:, None] * (b - a))
+        u.append(ua + f * (ub - ua))
+        yaw.append(np.full(n, h))
+        curv.append(np.zeros(n))
+
+    for k in range(len(pts) - 1):
+        a = pts[k] + d[k] * direction[k]
+        b = pts[k + 1] - d[k + 1] * direction[k]
+        line(a, b, u_vertex[k] + d[k], u_vertex[k + 1] - d[k + 1], yaw_now)
+        if k + 1 == len(pts) - 1:
+            break
+        th = turn[k]
+        if pivot[k + 1]:
+            pivots.append((sum(len(x) for x in xy), float(th)))
+        elif d[k + 1] > 0:
+            r = radius[k + 1]
+            centre = b + np.sign(th) * r * np.array([-direction[k, 1], direction[k, 0]])
+            n = max(2, int(np.ceil(r * abs(th) / PATH_SAMPLE_M)))
+            f = np.arange(n) / n
+            ang = yaw_now + f * th
+            normal_out = np.sign(th) * np.stack([np.sin(ang), -np.cos(ang)], axis=1)
+            xy.append(centre + r * normal_out)
+            u.append(u_vertex[k + 1] - d[k + 1] + f * 2 * d[k + 1])
+            yaw.append(ang)
+            curv.append(np.full(n, 1.0 / r))
+        yaw_now = yaw_now + th
+    xy.append(pts[-1:])
+    u.append(u_vertex[-1:])
+    yaw.append(np.array([yaw_now]))
+    curv.append(np.zeros(1))
+    xy, yaw, curv, u = (np.concatenate(x) for x in (xy, yaw, curv, u))
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))]
+    level = np.interp(u, u_vertex, zs)
+    return SmoothPath(xy, s, yaw, curv, u, level, pivots)
+
+
+def cut_polyline(points: np.ndarray, start_m: float, end_m: float) -> np.ndarray:
+    """The piece of a polyline (K, D) between two arc lengths (measured in xy)."""
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points[:, :2], axis=0), axis=1))]
+    inner = points[(s > start_m) & (s < end_m)]
+    at = [np.array([np.interp(x, s, points[:, i]) for i in range(points.shape[1])]) for x in (start_m, end_m)]
+    return np.vstack([at[0], inner, at[1]])
+
+
+def _pivot_frames(turn: float, rate: float) -> int:
+    steps = max(2, 2 * int(np.ceil(abs(turn) / np.radians(TURN_STEP_DEG))))
+    return int(round(steps * TURN_STEP_S * rate))
+
+
+@dataclass
+class WalkPlan:
+    """A path walked at a cruise speed, frame by frame at `rate`: turning in place where `pivoting`."""
+    xy: np.ndarray
+    yaw: np.ndarray
+    s: np.ndarray
+    u: np.ndarray
+    level_z: np.ndarray
+    pivoting: np.ndarray
+    rate: float
+
+    @property
+    def duration_s(self) -> float:
+        return len(self.s) / self.rate
+
+
+def plan_walk(path: SmoothPath, start_yaw: float, end_yaw: float | None, cruise: float, rate: float) -> WalkPlan:
+    """Turn in place from start_yaw onto the path, walk it (speed limited by the curvature and by starting and
+    stopping at each pivot), turn in place at the pivots and at the end onto end_yaw."""
+    stops = [0] + [i for i, _ in path.pivots] + [len(path.s) - 1]
+    turns = [float(_wrap(path.yaw[0] - start_yaw))] + [t for _, t in path.pivots]
+    turns.append(0.0 if end_yaw is None else float(_wrap(end_yaw - path.yaw[-1])))
+    limit = np.minimum(cruise, np.sqrt(LATERAL_ACCEL / np.maximum(path.curvature, 1e-9)))
+    limit = np.minimum(limit, MAX_WALK_TURN_RATE / np.maximum(path.curvature, 1e-9))
+    grade = np.abs(np.gradient(path.level_z)) / np.maximum(np.gradient(path.s), 1e-9)
+    limit = np.where(maximum_filter1d(grade, int(1.0 / PATH_SAMPLE_M)) > 0.15, np.minimum(limit, STAIRS_SPEED),
+                     limit)
+    pieces = {k: [] for k in ("s", "yaw", "pivoting")}
+    yaw_offset = float(start_yaw - path.yaw[0] + turns[0])  # the path's yaw is continuous; so is the walker's
+
+    def pivot(yaw_from, turn, at_s):
+        if abs(turn) < np.radians(3.0):
+            return
+        m = _pivot_frames(turn, rate)
+        pieces["s"].append(np.full(m, at_s))
+        pieces["yaw"].append(yaw_from + turn * _smoothstep((np.arange(m) + 1) / m))
+        pieces["pivoting"].append(np.ones(m, bool))
+
+    pivot(float(start_yaw), turns[0], 0.0)
+    for b, (i0, i1) in enumerate(zip(stops[:-1], stops[1:])):
+        ds = np.diff(path.s[i0:i1 + 1])
+        v = limit[i0:i1 + 1].copy()
+        v[0] = v[-1] = 0.0
+        for j in range(1, len(v)):
+            v[j] = min(v[j], np.sqrt(v[j - 1] ** 2 + 2 * WALK_ACCEL * ds[j - 1]))
+        for j in range(len(v) - 2, -1, -1):
+            v[j] = min(v[j], np.sqrt(v[j + 1] ** 2 + 2 * WALK_ACCEL * ds[j]))
+        t_at = np.r_[0.0, np.cumsum(ds / np.maximum(0.5 * (v[1:] + v[:-1]), 1e-3))]
+        m = max(1, int(np.ceil(t_at[-1] * rate)))
+        s = np.interp(np.arange(1, m + 1) / rate, t_at, path.s[i0:i1 + 1])
+        pieces["s"].append(s)
+        # the yaw before the stop: a pivot's own sample already has the yaw after the turn
+        pieces["yaw"].append(np.interp(s, path.s[i0:i1], path.yaw[i0:i1]) + yaw_offset)
+        pieces["pivoting"].append(np.zeros(m, bool))
+        pivot(float(path.yaw[i1 - 1] + yaw_offset), turns[b + 1], float(path.s[i1]))
+    s, yaw, pivoting = (np.concatenate(pieces[k]) for k in ("s", "yaw", "pivoting"))
+    xy = np.stack([np.interp(s, path.s, path.xy[:, i]) for i in range(2)], axis=1)
+    return WalkPlan(xy, yaw, s, np.interp(s, path.s, path.u), np.interp(s, path.s, path.level_z), pivoting, rate)
+
+
+def _cruise_for(path: SmoothPath, start_yaw: float, end_yaw: float, available_s: float, rate: float) -> float:
+    """The cruise speed (0.6-1.5 m/s) that walks the path in the time available (the slowest if it is short)."""
+    lo, hi = 0.6, 1.5
+    if plan_walk(path, start_yaw, end_yaw, hi, rate).duration_s > available_s:
+        raise ValueError(f"the route ({path.length:.1f} m) does not fit {available_s:.1f} s of walking at "
+                         f"{hi} m/s: lengthen duration_s")
+    if plan_walk(path, start_yaw, end_yaw, lo, rate).duration_s <= available_s:
+        return lo
+    for _ in range(25):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if plan_walk(path, start_yaw, end_yaw, mid, rate).duration_s > available_s else (lo, mid)
+    return hi
+
+
+def _turn_steps(pivoting: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(N, 2) feet on the ground while turning in place: alternating steps, the foot on the inside first."""
+    on = np.ones((len(yaw), 2), bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, pivoting.astype(int), 0]))
+    for a, b in zip(edges[0::2], edges[1::2]):
+        turn = yaw[b - 1] - yaw[a]
+        steps = max(2, 2 * int(np.ceil(abs(turn) / np.radians(TURN_STEP_DEG))))
+        span = (b - a) / steps
+        first = 0 if turn > 0 else 1  # turning left, the left foot leads
+        for j in range(steps):
+            lo, hi = int(a + (j + 0.15) * span), int(a + (j + 0.85) * span)
+            on[lo:hi, (first + j) % 2] = False
+    return on
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -340,17 +539,17 @@ class Path2D:
 
 @dataclass
 class PersonScript:
-    """Per frame: weights of the sources, the gait phase, where to go, and which way to face when standing."""
+    """Per frame: weights of the sources, the gait phase, where the pelvis is and which way it faces."""
     gait_weight: np.ndarray
     gait_phase: np.ndarray       # cycles (fractional)
     jump_weight: np.ndarray
     jump_frame: np.ndarray       # fractional jump-clip frames
     jump_clip_index: np.ndarray  # which jump clip (0 start, 1 end), -1 none
     wave_weight: np.ndarray
-    target_xy: np.ndarray        # (N, 2) where the person should be
+    root_xy: np.ndarray          # (N, 2) pelvis over the floor
+    yaw: np.ndarray              # (N,) facing
     level_z: np.ndarray          # (N,) the route's floor height there, for floor queries on several storeys
-    start_xy: np.ndarray
-    start_yaw: float
+    feet_down: np.ndarray        # (N, 2) False while a foot steps during a turn in place
 
 
 @dataclass
@@ -378,11 +577,11 @@ class TwoPersonMotion:
 
 
 def _compose(script: PersonScript, stand: LocalClip, gait: LocalClip, jumps: list[LocalClip], t: np.ndarray):
-    n = len(t)
     root, body, height = stand.root.copy(), stand.body.copy(), stand.height.copy()
     contact = stand.contact.copy()
-    g_root, g_body, g_height, g_contact = _sample(gait, script.gait_phase * gait.root.shape[0], cyclic=True)
+    g_root, g_body, g_height, g_contact, g_sway = _sample_all(gait, script.gait_phase * gait.root.shape[0], True)
     w = script.gait_weight
+    sway = w[:, None] * g_sway
     root, body = _nlerp(root, g_root, w), _nlerp(body, g_body, w[:, None])
     height = (1 - w) * height + w * g_height
     # while walking starts or stops the gait says which foot stands: the other one steps (the stand pose has both)
@@ -400,44 +599,46 @@ def _compose(script: PersonScript, stand: LocalClip, gait: LocalClip, jumps: lis
     for col, joint in enumerate(WAVE_JOINTS):
         body[:, joint - 1] = _nlerp(body[:, joint - 1], wave[:, col], script.wave_weight)
     local = np.concatenate([_mats(root)[:, None], _mats(body)], axis=1)
-    return local, height, contact
+    return local, height, contact & script.feet_down, sway
 
 
-def _steer_and_lock(local_soles: dict[str, np.ndarray], contact: np.ndarray, script: PersonScript, rate: float,
-                    moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Heading (pursuit of the target 1 s ahead) and root xy that keeps the standing foot's lowest vertex fixed."""
-    n = contact.shape[0]
-    dt = 1.0 / rate
-    lookahead = int(round(1.0 * rate))
-    max_turn = np.radians(120.0) * dt
-    yaw = np.empty(n)
-    root = np.empty((n, 2))
-    yaw[0], root[0] = script.start_yaw, script.start_xy
-    lowest = np.stack([local_soles[s][..., 2].min(axis=1) for s in SIDES], axis=1)
-    lowest_vertex = np.stack([local_soles[s][..., 2].argmin(axis=1) for s in SIDES], axis=1)
-    sole_xy = [local_soles[s][..., :2] for s in SIDES]
-    for f in range(1, n):
-        want = yaw[f - 1]
-        if moving[f]:
-            to = script.target_xy[min(f + lookahead, n - 1)] - root[f - 1]
-            if np.hypot(*to) > 0.3:
-                want = np.arctan2(to[1], to[0])
-        standing = [i for i in range(2) if contact[f, i] and contact[f - 1, i]]
-        # people turn while on one foot: turning on two would drag the other foot round the standing one
-        limit = max_turn if len(standing) < 2 else max_turn * 0.1
-        turn = (want - yaw[f - 1] + np.pi) % (2 * np.pi) - np.pi
-        yaw[f] = yaw[f - 1] + np.clip(turn, -limit, limit)
-        if not standing:
-            root[f] = root[f - 1]  # in the air: a jump in place
-            continue
-        foot = min(standing, key=lambda i: lowest[f, i])
-        v = lowest_vertex[f, foot]
-        c0, s0 = np.cos(yaw[f - 1]), np.sin(yaw[f - 1])
-        c1, s1 = np.cos(yaw[f]), np.sin(yaw[f])
-        p0, p1 = sole_xy[foot][f - 1, v], sole_xy[foot][f, v]
-        root[f] = root[f - 1] + np.array([c0 * p0[0] - s0 * p0[1], s0 * p0[0] + c0 * p0[1]]) \
-            - np.array([c1 * p1[0] - s1 * p1[1], s1 * p1[0] + c1 * p1[1]])
-    return yaw, root
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[0::2], edges[1::2]))
+
+
+def _bridge_swings(values: np.ndarray, contact: np.ndarray) -> None:
+    """Fill the frames off the ground (in place) with a smooth blend from the value the foot left with to the one
+    it lands with (held at either end of the sequence)."""
+    n = len(contact)
+    for a, b in _runs(~contact):
+        if a == 0 and b == n:
+            return
+        before = values[a - 1] if a > 0 else (values[b] if b < n else 0.0 * values[0])
+        after = values[b] if b < n else before
+        w = _smoothstep((np.arange(a, b) - a + 1) / (b - a + 1))
+        values[a:b] = before + (after - before) * w.reshape((-1,) + (1,) * (values.ndim - 1))
+
+
+def _foot_yaws(contact: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(N, 2) yaw of each foot against the body: a standing foot keeps the heading the body has in the middle of
+    its stance (it does not turn on the floor while the body turns over it)."""
+    out = np.zeros(contact.shape)
+    for i in range(2):
+        for a, b in _runs(contact[:, i]):
+            out[a:b, i] = yaw[(a + b - 1) // 2] - yaw[a:b]
+        _bridge_swings(out[:, i], contact[:, i])
+    return out
+
+
+def _turn_about(points: np.ndarray, centre: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(N, S, 3) points turned about the vertical through centre (N, 3) by angle (N,)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    x, y = points[..., 0] - centre[:, None, 0], points[..., 1] - centre[:, None, 1]
+    out = points.copy()
+    out[..., 0] = c * x - s * y + centre[:, None, 0]
+    out[..., 1] = s * x + c * y + centre[:, None, 1]
+    return out
 
 
 def floor_under(floor_height, xy: np.ndarray, level_z: np.ndarray) -> np.ndarray:
@@ -461,9 +662,10 @@ def _takes_level(floor_height) -> bool:
 
 
 def _foot_grounds(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndarray], contact: np.ndarray,
-                  floor_height, level_z: np.ndarray) -> np.ndarray:
-    """(N, 2) how far each foot must be raised: standing, so that no sole vertex is under the floor; swinging, a
-    smooth blend between its take-off and landing lifts, with a bump that clears what the floor does in between."""
+                  floor_height, level_z: np.ndarray, step_lift: np.ndarray) -> np.ndarray:
+    """(N, 2) how far each foot must be raised: standing, so that its lowest sole vertex is on the floor and none
+    is under it; swinging, a smooth blend between its take-off and landing lifts, with a bump that clears what
+    the floor does in between (at least step_lift (N,) above the blend)."""
     n = contact.shape[0]
     lift = np.zeros((n, 2))
     for i, s in enumerate(SIDES):
@@ -472,20 +674,15 @@ def _foot_grounds(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndar
         clear = need + SWING_CLEARANCE
         on = contact[:, i]
         lift[:, i] = need
-        if on.all() or not on.any():
-            continue
-        edges = np.flatnonzero(np.diff(on.astype(int)))
-        starts = [0] if not on[0] else []
-        starts += [e + 1 for e in edges if on[e] and not on[e + 1]]
-        for a in starts:
-            after = np.flatnonzero(on[a:])
-            b = a + after[0] if after.size else n
+        for a, b in _runs(~on):
+            if a == 0 and b == n:
+                continue
             before_lift = need[a - 1] if a > 0 else need[b]
             after_lift = need[b] if b < n else before_lift
             u = (np.arange(a, b) - a + 1) / (b - a + 1)
             base = before_lift + (after_lift - before_lift) * _smoothstep(u)
-            bump = max(0.0, float((clear[a:b] - base).max()))
-            swing = base + bump * np.sin(np.pi * u)
+            bump = max(0.0, float((clear[a:b] - base).max()), float(step_lift[(a + b) // 2]))
+            swing = base + bump * np.sqrt(np.sin(np.pi * u))  # up and down briskly: no slow shuffle near the floor
             # never into the floor; the clearance margin comes within a few frames of lift-off and touch-down
             k = np.arange(b - a)
             ease = np.minimum(1.0, np.minimum(k + 1, b - a - k) / 4.0)
@@ -493,12 +690,14 @@ def _foot_grounds(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndar
     return lift
 
 
-def _leg_ik(local: np.ndarray, pelvis: np.ndarray, joints: np.ndarray, move_by: np.ndarray) -> None:
-    """Move each ankle by move_by (N, 2, 3), world, keeping its global orientation (in place on `local`)."""
+def _leg_ik(local: np.ndarray, pelvis: np.ndarray, joints: np.ndarray, move_by: np.ndarray,
+            foot_yaw: np.ndarray) -> None:
+    """Move each ankle by move_by (N, 2, 3), world, and turn its global orientation by foot_yaw (N, 2) about the
+    vertical (in place on `local`)."""
     glob, pos = forward_kinematics(local, pelvis, joints)
     for i, side in enumerate(SIDES):
         h, k, a = LEGS[side]
-        sel = np.abs(move_by[:, i]).max(axis=1) > 1e-5
+        sel = (np.abs(move_by[:, i]).max(axis=1) > 1e-5) | (np.abs(foot_yaw[:, i]) > 1e-6)
         if not sel.any():
             continue
         hip, knee, ankle = pos[sel, h], pos[sel, k], pos[sel, a]
@@ -520,47 +719,71 @@ def _leg_ik(local: np.ndarray, pelvis: np.ndarray, joints: np.ndarray, move_by: 
         g_pelvis = glob[sel, PARENTS[h]]
         local[sel, h] = np.swapaxes(g_pelvis, 1, 2) @ g_hip
         local[sel, k] = np.swapaxes(g_hip, 1, 2) @ g_knee
-        local[sel, a] = np.swapaxes(g_knee, 1, 2) @ glob[sel, a]
+        local[sel, a] = np.swapaxes(g_knee, 1, 2) @ rot_z(foot_yaw[sel, i]) @ glob[sel, a]
 
 
-def _pin_offsets(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndarray], contact: np.ndarray,
-                 rate: float) -> np.ndarray:
-    """(N, 2, 2) horizontal ankle offsets that hold a standing foot where it is (the foot the root is locked to
-    never moves; the other one would be dragged in double support by blends and turns), let go over 0.2 s."""
+def _pin_offsets(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndarray],
+                 contact: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) horizontal ankle offsets that hold a standing foot where it landed: the sole vertex it stands on
+    (its lowest) keeps its place from frame to frame; in the air the offset blends back to nothing by landing."""
     n = contact.shape[0]
     out = np.zeros((n, 2, 2))
-    release = np.exp(-np.arange(1, int(0.2 * rate) + 1) / (0.05 * rate))
     for i, s in enumerate(SIDES):
         v = local_z[s].argmin(axis=1)
         rows = np.arange(1, n)
         step = world_soles[s][rows, v[1:]] - world_soles[s][rows - 1, v[1:]]
         held = np.zeros(2)
-        for f in range(1, n):
-            if contact[f, i] and contact[f - 1, i]:
+        for a, b in _runs(contact[:, i]):
+            held = np.zeros(2)
+            for f in range(a + 1, b):
                 held = held - step[f - 1]
                 size = np.hypot(*held)
                 if size > MAX_PIN:
                     held *= MAX_PIN / size  # past this the leg would not reach: the foot gives
-            else:
-                held = held * release[0]
-            out[f, i] = held
+                out[f, i] = held
+        _bridge_swings(out[:, i], contact[:, i])
     return out
+
+
+def _reach_drop(local: np.ndarray, pelvis: np.ndarray, joints: np.ndarray, move_by: np.ndarray,
+                contact: np.ndarray, rate: float) -> np.ndarray:
+    """(N,) how far to lower the pelvis so that every standing foot's ankle target is within the leg's reach (a
+    held foot behind the body would otherwise hang in the air), smoothed."""
+    _, pos = forward_kinematics(local, pelvis, joints)
+    drop = np.zeros(len(pelvis))
+    for i, side in enumerate(SIDES):
+        h, k, a = LEGS[side]
+        reach = np.linalg.norm(joints[k] - joints[h]) + np.linalg.norm(joints[a] - joints[k]) - 0.01
+        target = pos[:, a] + move_by[:, i]
+        flat = np.linalg.norm(target[:, :2] - pos[:, h, :2], axis=1)
+        rise = pos[:, h, 2] - target[:, 2]
+        need = rise - np.sqrt(np.maximum(reach ** 2 - flat ** 2, 0.0))
+        drop = np.maximum(drop, np.where(contact[:, i], need, 0.0))
+    window = max(1, int(0.15 * rate))
+    return _moving_average(maximum_filter1d(np.maximum(drop, 0.0), window), window)
 
 
 def place_person(name: str, script: PersonScript, shape: ShapedBody, stand: LocalClip, gait: LocalClip,
                  jumps: list[LocalClip], t: np.ndarray, rate: float, floor_height) -> PersonMotion:
-    local, height, contact = _compose(script, stand, gait, jumps, t)
+    local, height, contact, sway = _compose(script, stand, gait, jumps, t)
     n = len(t)
     glob, pos = forward_kinematics(local, np.c_[np.zeros((n, 2)), height], shape.joints)
     soles = sole_points(shape, glob, pos)
     # a blend can lift a foot its source says is standing: a sole off the ground is not standing
     contact &= np.stack([soles[s][..., 2].min(axis=1) < CONTACT_HEIGHT for s in SIDES], axis=1)
-    yaw, root_xy = _steer_and_lock(soles, contact, script, rate, script.gait_weight > 0.05)
+    yaw = script.yaw
     turn = rot_z(yaw)
-    world_soles = {s: soles[s][..., :2] @ np.swapaxes(turn[:, :2, :2], 1, 2) + root_xy[:, None] for s in SIDES}
-    pins = _pin_offsets(world_soles, {s: soles[s][..., 2] for s in SIDES}, contact, rate)
+    root_xy = script.root_xy + np.einsum("nab,nb->na", turn[:, :2, :2], sway)
+    foot_yaw = _foot_yaws(contact, yaw)
+    world_soles = {}
+    for i, s in enumerate(SIDES):
+        turned = _turn_about(soles[s], pos[:, LEGS[s][2]], foot_yaw[:, i])
+        world_soles[s] = turned[..., :2] @ np.swapaxes(turn[:, :2, :2], 1, 2) + root_xy[:, None]
+    local_z = {s: soles[s][..., 2] for s in SIDES}
+    pins = _pin_offsets(world_soles, local_z, contact)
     world_soles = {s: world_soles[s] + pins[:, i, None] for i, s in enumerate(SIDES)}
-    lift = _foot_grounds(world_soles, {s: soles[s][..., 2] for s in SIDES}, contact, floor_height, script.level_z)
+    step_lift = TURN_STEP_LIFT_M * (1.0 - script.gait_weight)
+    lift = _foot_grounds(world_soles, local_z, contact, floor_height, script.level_z, step_lift)
     lower = lift.min(axis=1)
     body_lift = np.minimum(_moving_average(lower, int(0.25 * rate)), lower)
     local[:, 0] = turn @ local[:, 0]
@@ -568,7 +791,10 @@ def place_person(name: str, script: PersonScript, shape: ShapedBody, stand: Loca
     move = np.zeros((n, 2, 3))
     move[..., 2] = lift - body_lift[:, None]
     move[..., :2] = pins
-    _leg_ik(local, pelvis, shape.joints, move)
+    drop = _reach_drop(local, pelvis, shape.joints, move, contact, rate)
+    pelvis[:, 2] -= drop
+    move[..., 2] += drop[:, None]
+    _leg_ik(local, pelvis, shape.joints, move, foot_yaw)
     glob, pos = forward_kinematics(local, pelvis, shape.joints)
     soles = sole_points(shape, glob, pos)
     sole_height, sole_z = np.zeros((n, 2)), np.zeros((n, 2))
@@ -591,22 +817,51 @@ def _random_betas(rng: np.random.Generator) -> np.ndarray:
     return np.clip(betas, -2.0, 2.0)
 
 
+def _gait_phases(speed: np.ndarray, rate: float, gait: LocalClip) -> np.ndarray:
+    """gait_phase for each bout of walking between stops (each starts and ends on the right foot)."""
+    phase = np.full(len(speed), gait.left_swing_phase)
+    for a, b in _runs(speed > 1e-3):
+        phase[a:b] = gait_phase(speed[a:b], rate, gait)
+    return phase
+
+
+def _side_offsets(path: SmoothPath, clearance) -> np.ndarray:
+    """(M,) how far left of the path the second person can walk beside the wearer: up to SIDE_GAP_M where the
+    scene leaves room (clearance(points (P, 3)) -> distance to the nearest obstacle), never near a pivot."""
+    normal = np.stack([-np.sin(path.yaw), np.cos(path.yaw)], axis=1)
+    offset = np.full(len(path.s), SIDE_GAP_M)
+    if clearance is not None:
+        offset[:] = 0.0
+        every = max(1, int(0.25 / PATH_SAMPLE_M))
+        idx = np.arange(0, len(path.s), every)
+        for o in np.linspace(0.2, SIDE_GAP_M, 4):
+            p = path.xy[idx] + o * normal[idx]
+            room = np.min([clearance(np.c_[p, path.level_z[idx] + h]) for h in (0.3, 1.0, 1.5)], axis=0)
+            ok = idx[room >= BODY_CLEARANCE_M]
+            offset[ok] = o
+        offset = np.interp(np.arange(len(path.s)), idx, offset[idx])
+    for i, _ in path.pivots:
+        offset[np.abs(path.s - path.s[i]) < 2.0] = 0.0
+    window = int(1.5 / PATH_SAMPLE_M)
+    return _moving_average(minimum_filter1d(offset, window), window)
+
+
 def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: float, duration_s: float, seed: int,
-                   rate_hz: float = 100.0, body=None) -> TwoPersonMotion:
+                   rate_hz: float = 100.0, body=None, clearance=None) -> TwoPersonMotion:
     """Both people's SMPL motion at rate_hz; route_xyz (K, 3) waypoints (the walk goes start -> route -> start).
     floor_height(x, y) -> z, vectorised; in a scene with several storeys give it a third argument,
-    floor_height(x, y, near_z), near_z being the route's floor height where the person is: it picks the storey."""
+    floor_height(x, y, near_z), near_z being the route's floor height where the person is: it picks the storey.
+    clearance(points (P, 3)) -> distance to the nearest obstacle, where given, keeps the side-by-side walk clear."""
     from hisc4d.body.layer import BodyModel  # torch is only needed here, when no body model is passed
     body = body or BodyModel.load()
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz))
     t = np.arange(n) / rate_hz
     start_xy = np.asarray(start_xy, float)
-    facing = np.array([np.cos(start_yaw), np.sin(start_yaw)])
-    # the last leg comes back along the marker direction, so the wearer ends facing it for the end jump
     route_xyz = np.asarray(route_xyz, float)
-    points = np.vstack([start_xy, route_xyz[:, :2], start_xy - 2.0 * facing, start_xy])
-    path = Path2D(points, np.r_[route_xyz[0, 2], route_xyz[:, 2], route_xyz[-1, 2], route_xyz[-1, 2]])
+    points = np.vstack([np.r_[start_xy, route_xyz[0, 2]], route_xyz, np.r_[start_xy, route_xyz[-1, 2]]])
+    points = points[np.r_[True, np.linalg.norm(np.diff(points[:, :2], axis=0), axis=1) > 1e-6]]
+    path = smooth_path(points[:, :2], points[:, 2])
 
     a_pose_s = rng.uniform(2.2, 3.0)
     start_jump_at = a_pose_s
@@ -614,20 +869,13 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
     walk_from = start_jump_at + jump_len + 0.3
     end_jump_at = duration_s - jump_len - 0.5
     walk_until = end_jump_at - 0.5
-    ramp = 1.0
     walk_time = walk_until - walk_from
     if walk_time < 6.0:
         raise ValueError(f"a {duration_s:.1f} s capture leaves {walk_time:.1f} s to walk; give at least "
                          f"{duration_s + 6.0 - walk_time:.1f} s")
-    cruise = path.length / (walk_time - ramp)
-    if cruise > 1.5:
-        raise ValueError(f"the route ({path.length:.1f} m with the way back) needs {cruise:.2f} m/s in "
-                         f"{walk_time:.1f} s of walking; 1.5 m/s is the most: lengthen duration_s")
-    cruise = max(cruise, 0.6)
-    walk_end = walk_from + ramp + path.length / cruise  # slow walkers stand at the start until the end jump
-    speed = cruise * _ramp(t, walk_from, walk_end, ramp)
-    progress = np.cumsum(speed) / rate_hz
-    progress *= path.length / max(progress[-1], 1e-9)
+    cruise = _cruise_for(path, start_yaw, start_yaw, walk_time - 1.0, rate_hz)  # a second to spare for the other
+    plan = plan_walk(path, start_yaw, start_yaw, cruise, rate_hz)
+    walk_end = walk_from + plan.duration_s
 
     shapes = [ShapedBody.of(body, _random_betas(rng)) for _ in range(2)]
     gaits = [gait_cycle(body, s) for s in shapes]
@@ -637,6 +885,24 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
 
     def at_fraction(x: float) -> float:
         return walk_from + x * walk_span
+
+    def executed(p: WalkPlan, tau: np.ndarray, rest_xy, rest_yaw):
+        """The plan at plan times tau (s; < 0 before it, past its end after), standing at rest_xy otherwise."""
+        f = np.clip(np.round(tau * rate_hz).astype(int), 0, len(p.s) - 1)
+        inside = (tau >= 0) & (tau < p.duration_s)
+        xy = p.xy[f].copy()
+        before = tau < 0
+        xy[before] = rest_xy
+        yaw = np.where(before, rest_yaw, p.yaw[f])
+        return xy, yaw, p.level_z[f], inside & p.pivoting[f], p.u[f]
+
+    def person_script(xy, yaw, level, pivoting, gait, wave, jump=None):
+        speed = _moving_average(np.linalg.norm(np.gradient(xy, axis=0), axis=1) * rate_hz, int(0.2 * rate_hz))
+        speed[pivoting] = 0.0
+        jw, jf, ji = jump if jump is not None else (np.zeros(n), np.zeros(n), np.full(n, -1))
+        return PersonScript(gait_weight=_smoothstep(speed / 0.5), gait_phase=_gait_phases(speed, rate_hz, gait),
+                            jump_weight=jw, jump_frame=jf, jump_clip_index=ji, wave_weight=wave, root_xy=xy,
+                            yaw=yaw, level_z=level, feet_down=_turn_steps(pivoting, yaw))
 
     # wearer
     jump_weight = np.zeros(n)
@@ -648,35 +914,46 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
         jump_weight[on] = _ramp(t[on], at, at + jump_len, 0.4)
         jump_frame[on] = (t[on] - at) * jumps[k].rate
     wearer_wave = (at_fraction(0.22), at_fraction(0.22) + 2.0)
-    wearer_script = PersonScript(
-        gait_weight=_smoothstep(speed / 0.5), gait_phase=gait_phase(speed, rate_hz, gaits[0]),
-        jump_weight=jump_weight, jump_frame=jump_frame, jump_clip_index=jump_index,
-        wave_weight=_ramp(t, *wearer_wave, 0.4), target_xy=path.at(progress), level_z=path.height(progress),
-        start_xy=start_xy,
-        start_yaw=start_yaw)
+    xy_w, yaw_w, level_w, pivot_w, u_w = executed(plan, t - walk_from, start_xy, start_yaw)
+    wearer_script = person_script(xy_w, yaw_w, level_w, pivot_w, gaits[0], _ramp(t, *wearer_wave, 0.4),
+                                  (jump_weight, jump_frame, jump_index))
 
-    # second person: 5 m ahead, closing to ~3 m, side by side in the middle, beside the wearer at the end
-    side = (at_fraction(0.45), at_fraction(0.7))
-    lead = np.interp(t, [walk_from, at_fraction(0.2), side[0] - 0.1 * walk_span, side[0], side[1],
-                         side[1] + 0.1 * walk_span, at_fraction(0.85), walk_end],
-                     [5.0, 3.0, 3.0, 0.0, 0.0, 3.0, 3.0, 0.0])
-    lateral = np.interp(t, [side[0] - 0.1 * walk_span, side[0], side[1], side[1] + 0.1 * walk_span,
-                            at_fraction(0.85), walk_end], [0.0, 1.0, 1.0, 0.0, 0.0, 1.5])
-    lead = np.where(t < walk_from, 5.0, lead)
-    s2 = np.clip(progress + lead, 0.0, path.length)
-    target2 = path.at(s2) + lateral[:, None] * path.normal(s2)
-    # 5 m ahead along the way the walk will go: straight ahead is the marker's wall
-    second_start = path.at(np.array([min(5.0, path.length)]))[0]
-    blend_in = _smoothstep((t - walk_from) / 3.0)[:, None]  # from where it stands onto the route
-    target2 = (1 - blend_in) * second_start + blend_in * target2
-    speed2 = _moving_average(np.linalg.norm(np.gradient(target2, axis=0), axis=1) * rate_hz, int(rate_hz))
-    speed2 = np.where((t > walk_from) & (t < walk_end + 1.0), speed2, 0.0)
+    # second person: starts 5 m along the route (straight ahead is the marker), leads, walks beside the wearer in
+    # the middle, and ends where it started: on the way back if the route returns past it, else after the start
+    route_len = float(path.u[-1])
+    ahead = min(5.0, 0.25 * route_len)
+    returns_past = cut_polyline(points, route_len - ahead, route_len)[0]
+    if np.linalg.norm(returns_past[:2] - cut_polyline(points, 0.0, ahead)[-1, :2]) < 0.3:
+        own = cut_polyline(points, ahead, route_len - ahead)
+        lead_end = -ahead
+    else:
+        own = np.vstack([cut_polyline(points, ahead, route_len), cut_polyline(points, 0.0, ahead)[1:]])
+        lead_end = ahead
+    path2 = smooth_path(own[:, :2], own[:, 2], u0=ahead)
+    second_start = path2.xy[0]
+    plan2 = plan_walk(path2, start_yaw, start_yaw, cruise, rate_hz)
+    side_room = np.interp(plan.u, path2.u, _side_offsets(path2, clearance))
+    q = plan.s / path.length
+    side_weight = _smoothstep((q - 0.4) / 0.05) * _smoothstep((0.7 - q) / 0.05)
+    mid = np.sign(lead_end) * 3.0
+    lead = np.interp(q, [0.0, 0.12, 0.4, 0.7, 0.88, 1.0], [ahead, 3.0, 3.0, mid, mid, lead_end])
+    beside = np.sqrt(np.maximum(SIDE_GAP_M ** 2 - side_room ** 2, 0.0))  # one behind the other where it is narrow
+    lead = (1 - side_weight) * lead + side_weight * beside * np.sign(lead_end)
+    target_tau = np.interp(plan.u + lead, plan2.u, np.arange(len(plan2.u)) / rate_hz)
+    walking = t >= walk_from
+    target_tau = np.r_[target_tau, np.full(max(0, int(walking.sum()) - len(target_tau)), plan2.duration_s)]
+    # follow the target plan time at 0.7-1.3 x the plan's pace, so turns in place keep their steps
+    tau2 = np.zeros(int(walking.sum()))
+    for f in range(1, len(tau2)):
+        pace = np.clip(1.0 + 2.0 * (target_tau[f] - tau2[f - 1]), 0.7, 1.3)
+        tau2[f] = min(tau2[f - 1] + pace / rate_hz, plan2.duration_s)
+    tau_second = np.full(n, -1.0)
+    tau_second[walking] = tau2
+    xy2, yaw2, level2, pivot2, _ = executed(plan2, tau_second, second_start, start_yaw)
+    beside_w = np.interp(t - walk_from, np.arange(len(plan.u)) / rate_hz, side_weight * side_room, left=0, right=0)
+    xy2 = xy2 + beside_w[:, None] * np.stack([-np.sin(yaw2), np.cos(yaw2)], axis=1) * ~pivot2[:, None]
     second_wave = (at_fraction(0.18), at_fraction(0.18) + 2.5)
-    second_script = PersonScript(
-        gait_weight=_smoothstep(speed2 / 0.5), gait_phase=gait_phase(speed2, rate_hz, gaits[1]),
-        jump_weight=np.zeros(n), jump_frame=np.zeros(n), jump_clip_index=np.full(n, -1),
-        wave_weight=_ramp(t, *second_wave, 0.4), target_xy=target2, level_z=path.height(s2), start_xy=second_start,
-        start_yaw=start_yaw)
+    second_script = person_script(xy2, yaw2, level2, pivot2, gaits[1], _ramp(t, *second_wave, 0.4))
 
     wearer = place_person("wearer", wearer_script, shapes[0], stands[0], gaits[0], jumps, t, rate_hz,
                           floor_height)
@@ -686,6 +963,8 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
         on = (t >= at) & (t <= at + jump_len)
         return float(t[on][np.argmax(wearer.pelvis[on, 2])])
 
+    on_side = walk_from + np.flatnonzero(side_weight > 0.5) / rate_hz
+    side = (float(on_side[0]), float(on_side[-1])) if on_side.size else (walk_from, walk_from)
     events = {"a_pose": (0.0, a_pose_s), "start_jump": (start_jump_at, start_jump_at + jump_len),
               "walk": (walk_from, walk_end), "second_waves": second_wave, "wearer_waves": wearer_wave,
               "side_by_side": side, "end_jump": (end_jump_at, end_jump_at + jump_len)}
