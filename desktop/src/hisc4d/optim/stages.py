@@ -160,7 +160,7 @@ class WindowProblem:
                 total = sum(terms.values())
                 total.backward()
                 optimizer.step()
-                last = {name: float(v) for name, v in terms.items()}
+                last = {name: v.item() for name, v in terms.items()}
             losses.append(last)
         with torch.no_grad():
             return WindowResult(self.trans().cpu().numpy(), self.rotation().cpu().numpy(),

@@ -1,0 +1,129 @@
+"""The three-stage window optimizer on a short synthetic capture: what each stage may change, seamless windows,
+resume, repeatability, and that it brings both people nearer the truth."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from hisc4d.body.layer import BodyModel
+from hisc4d.errors import HiscError
+from hisc4d.optim.config import load_config
+from hisc4d.optim.driver import PersonInput, optimize, windows
+from hisc4d.optim.synthetic import make_problem, vertex_error
+
+
+@pytest.fixture(scope="session")
+def body() -> BodyModel:
+    return BodyModel.load()
+
+
+@pytest.fixture(scope="session")
+def problem(body):
+    torch.set_num_threads(2)
+    return make_problem(25.0, seed=3, rate_hz=10.0, body=body)
+
+
+def cut(person: PersonInput, a: int, b: int) -> PersonInput:
+    return replace(person, pose=person.pose[a:b], trans=person.trans[a:b], imu_body_pose=person.imu_body_pose[a:b],
+                   lidar_T=None if person.lidar_T is None else person.lidar_T[a:b],
+                   points=None if person.points is None else person.points[a:b],
+                   viewer_T=None if person.viewer_T is None else person.viewer_T[a:b])
+
+
+WALK = (130, 160)  # both people walking (10 Hz frames)
+
+
+def run(problem, body, frames=WALK, tmp=None, **changes):
+    cfg = load_config().with_changes(**{"window": 60, "iterations": (4, 4, 4), **changes})
+    people = [cut(p, *frames) for p in problem.people]
+    return people, optimize(people, problem.scene, cfg, out_dir=tmp, body=body, device="cpu", progress=False)
+
+
+@pytest.mark.parametrize("stage", [1, 2, 3])
+def test_each_stage_moves_only_its_variables(problem, body, stage):
+    iterations = tuple(6 if s == stage else 0 for s in (1, 2, 3))
+    people, res = run(problem, body, frames=(130, 150), iterations=iterations)
+    for p in people:
+        r = res[p.name]
+        moved_trans = np.abs(r.trans - p.trans).max()
+        moved_root = np.abs(r.pose[:, :3] - p.pose[:, :3]).max()
+        moved_body = np.abs(r.pose[:, 3:] - p.pose[:, 3:]).max()
+        assert moved_trans > 1e-4
+        assert (moved_root > 1e-4) == (stage >= 2), moved_root
+        assert (moved_body > 1e-5) == (stage == 3), moved_body
+        assert moved_root < 1e-5 or stage >= 2
+
+
+def test_window_spans_overlap_by_the_fixed_frames():
+    assert windows(1200, 500, 10) == [(0, 500), (490, 990), (980, 1200)]
+    assert windows(300, 500, 10) == [(0, 300)]
+
+
+def test_windows_join_without_a_jump(problem, body):
+    people, res = run(problem, body, frames=(100, 165), window=25, fixed_boundary_frames=5, iterations=(6, 6, 6))
+    spans = windows(65, 25, 5)
+    seams = [start + 5 for start, _ in spans[1:]]
+    for p in people:
+        t = res[p.name].trans
+        acc = np.linalg.norm(t[2:] - 2 * t[1:-1] + t[:-2], axis=1)  # acc[i] is centred on frame i + 1
+        at_seam = np.array([acc[s - 3 : s + 2].max() for s in seams])
+        interior = np.delete(acc, np.concatenate([np.arange(s - 3, s + 2) for s in seams]))
+        assert at_seam.max() <= interior.max(), (p.name, at_seam, interior.max())
+        initial = np.linalg.norm(p.trans[2:] - 2 * p.trans[1:-1] + p.trans[:-2], axis=1)
+        assert acc.mean() < initial.mean()  # smoother than the input, seams included
+
+
+def test_resume_gives_the_uninterrupted_result(problem, body, tmp_path):
+    kw = dict(frames=(100, 165), window=25, fixed_boundary_frames=5)
+    _, whole = run(problem, body, tmp=tmp_path / "a", **kw)
+    first = tmp_path / "a" / "wearer_window0000.npz"
+    stamp = first.stat().st_mtime_ns
+    for name in ("wearer_window0001.npz", "wearer_window0002.npz", "second_window0002.npz"):
+        (tmp_path / "a" / name).unlink()  # stopped after the first window of the wearer
+    _, resumed = run(problem, body, tmp=tmp_path / "a", **kw)
+    assert first.stat().st_mtime_ns == stamp  # taken from the checkpoint, not recomputed
+    for name in whole:
+        assert np.array_equal(whole[name].pose, resumed[name].pose)
+        assert np.array_equal(whole[name].trans, resumed[name].trans)
+
+
+def test_checkpoints_of_other_settings_are_not_reused(problem, body, tmp_path):
+    _, a = run(problem, body, frames=(130, 150), tmp=tmp_path)
+    _, b = run(problem, body, frames=(130, 150), tmp=tmp_path, learning_rate=0.003)
+    assert not np.array_equal(a["wearer"].trans, b["wearer"].trans)
+
+
+def test_repeatable_for_a_seed(problem, body):
+    _, a = run(problem, body, frames=(130, 155))
+    _, b = run(problem, body, frames=(130, 155))
+    for name in a:
+        assert np.array_equal(a[name].pose, b[name].pose) and np.array_equal(a[name].trans, b[name].trans)
+
+
+def test_brings_both_people_nearer_the_truth(problem, body):
+    frames = (80, 180)
+    people, res = run(problem, body, frames=frames, window=50, iterations=(30, 30, 60))
+    for p in people:
+        truth = replace(problem.truth[p.name], pose=problem.truth[p.name].pose[frames[0]:frames[1]],
+                        trans=problem.truth[p.name].trans[frames[0]:frames[1]])
+        before = vertex_error(body, p.betas, p.pose, p.trans, truth, every=4)
+        after = vertex_error(body, p.betas, res[p.name].pose, res[p.name].trans, truth, every=4)
+        assert after < 0.8 * before, (p.name, before, after)
+
+
+def test_bad_config_file_names_itself(tmp_path):
+    bad = tmp_path / "w.json"
+    bad.write_text(json.dumps({"weights": {"trans": 1.0}}))
+    with pytest.raises(HiscError, match="w.json: weights missing"):
+        load_config(bad)
+    bad.write_text('{"lerning_rate": 1}')
+    with pytest.raises(HiscError, match="unknown settings lerning_rate"):
+        load_config(bad)
+    bad.write_text("{")
+    with pytest.raises(HiscError, match="not JSON"):
+        load_config(bad)
