@@ -1,4 +1,5 @@
-"""The scripted capture motion: protocol events, feet planted on a ramp and steps, the suit's errors and clock."""
+"""The scripted capture motion: protocol events, paths along the route, feet planted on a ramp, steps and stairs,
+no body inside any scene, the suit's errors and clock."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from hisc4d.mocap.pns_datagram import decode_datagram, encode_binary
 from hisc4d.mocap.smpl_convert import bvh_to_smpl
 from hisc4d.sim.motion import (R_WORLD_SMPL, ShapedBody, inertial_suit_errors, pn_studio_frames,
                                script_capture)
+from hisc4d.sim.scenes import SCENE_NAMES, RISER_M, TREAD_M, make_scene
 
 RATE = 100.0
 START_XY = (0.0, 0.0)
@@ -99,15 +101,120 @@ def test_second_person_starts_5_m_ahead_facing_the_same_way(capture):
     assert capture.second.yaw[0] == pytest.approx(START_YAW)
 
 
+def distance_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    a, b = poly[:-1], poly[1:]
+    d = b - a
+    w = np.clip(((points[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12), 0, 1)
+    return np.linalg.norm(points[:, None] - (a + w[..., None] * d), axis=-1).min(axis=1)
+
+
+def largest_turn_per_travel(xy: np.ndarray, travel_m: float) -> float:
+    """The most the walking direction turns (net, degrees) over any `travel_m` of walking: a loop turns 360."""
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(step)]
+    at = np.arange(0.0, s[-1], 0.1)
+    keep = np.r_[True, np.diff(s) > 0]
+    p = np.stack([np.interp(at, s[keep], xy[keep, i]) for i in range(2)], axis=1)
+    heading = np.unwrap(np.arctan2(*np.diff(p, axis=0).T[::-1]))
+    k = int(travel_m / 0.1)
+    return float(np.degrees(np.abs(heading[k:] - heading[:-k]).max()))
+
+
 def test_both_walk_the_route_and_come_back(capture):
     w, s = capture.wearer, capture.second
     reached = [np.linalg.norm(w.pelvis[:, :2] - p[:2], axis=1).min() for p in ROUTE]
-    assert max(reached) < 0.8
-    assert np.linalg.norm(w.pelvis[-1, :2] - np.array(START_XY)) < 1.0
-    assert np.linalg.norm(s.pelvis[-1, :2] - np.array(START_XY)) < 2.5
+    assert max(reached) < 0.5
+    # both end where they started, facing the marker direction
+    for p in (w, s):
+        assert np.linalg.norm(p.pelvis[-1, :2] - p.pelvis[0, :2]) < 0.1, p.name
+        assert abs((p.yaw[-1] - START_YAW + np.pi) % (2 * np.pi) - np.pi) < np.radians(3), p.name
     walking = (capture.times_s > capture.events["walk"][0] + 3) & (capture.times_s < capture.events["side_by_side"][0])
     ahead = np.linalg.norm(s.pelvis[walking, :2] - w.pelvis[walking, :2], axis=1)
     assert 1.5 < np.median(ahead) < 5.5
+
+
+def test_paths_follow_the_route_without_loops(capture):
+    poly = np.vstack([START_XY, ROUTE[:, :2], START_XY])
+    t = capture.times_s
+    beside = (t > capture.events["side_by_side"][0] - 3) & (t < capture.events["side_by_side"][1] + 3)
+    w, s = capture.wearer, capture.second
+    assert distance_to_polyline(w.pelvis[:, :2], poly).max() < 0.3
+    assert distance_to_polyline(s.pelvis[~beside, :2], poly).max() < 0.3
+    assert distance_to_polyline(s.pelvis[beside, :2], poly).max() < 1.1  # walking beside the wearer
+    for p in (w, s):
+        # 90 degree corners and turns in place, never a loop
+        assert largest_turn_per_travel(p.pelvis[:, :2], 1.5) < 200, p.name
+
+
+def stable_feet(verts: dict[str, np.ndarray], every: int = 5) -> dict[str, np.ndarray]:
+    """The paper's stable-foot rule at the LiDAR's 20 Hz: a foot whose vertices moved less than 2 cm since the
+    last frame, and less than the other foot's (frames 1.. of the subsampled sequence)."""
+    v = {side: x[::every] for side, x in verts.items()}
+    moved = {side: np.linalg.norm(np.diff(x, axis=0), axis=2).mean(axis=1) for side, x in v.items()}
+    return {"left": (moved["left"] < 0.02) & (moved["left"] < moved["right"]),
+            "right": (moved["right"] < 0.02) & (moved["right"] < moved["left"])}
+
+
+def check_stable_feet_on_ground(verts, ground, label: str) -> dict:
+    """Stable feet within 2 cm of the ground are on it within 1 cm; standing soles never slide."""
+    stable = stable_feet(verts)
+    worst = {}
+    for side, x in verts.items():
+        low = (x[..., 2] - ground(x)).min(axis=1)[::5][1:]
+        near = stable[side] & (low < 0.02)
+        assert near.sum() > 20, f"{label} {side}: too few stable frames"
+        worst[side] = float(np.abs(low[near]).max())
+        assert worst[side] <= 0.01, f"{label} {side} stable foot {worst[side]:.3f} m off the ground"
+    return worst
+
+
+def stance_slips(person, verts) -> list[float]:
+    """Per stance (the person's contact flags): how far the sole vertex it stands on slides, summed over the
+    stance (the lowest vertex of each frame, compared with itself in the frame before)."""
+    slips = []
+    for i, side in enumerate(("left", "right")):
+        x = verts[side]
+        lowest = x[..., 2].argmin(axis=1)
+        rows = np.arange(1, len(x))
+        step = np.linalg.norm(x[rows, lowest[1:], :2] - x[rows - 1, lowest[1:], :2], axis=1)
+        on = person.contact[1:, i] & person.contact[:-1, i]
+        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+        slips += [float(step[a:b].sum()) for a, b in zip(edges[0::2], edges[1::2])]
+    return slips
+
+
+def test_stable_feet_touch_the_ground_and_do_not_slip(capture, body):
+    for person in (capture.wearer, capture.second):
+        verts = foot_vertices(body, person)
+        check_stable_feet_on_ground(verts, lambda x: floor_height(x[..., 0], x[..., 1]), person.name)
+        slips = stance_slips(person, verts)
+        assert len(slips) > 20
+        assert max(slips) < 0.01, f"{person.name}: a standing foot slides {max(slips):.3f} m"
+
+
+STAIRS_FROM_X, STAIRS_RISERS = 4.0, 6
+
+
+def stairs_floor(x, y):
+    """Flat, then a straight flight of the scenes' risers and treads up along +X, then a landing."""
+    x = np.asarray(x, float)
+    return RISER_M * np.clip(np.floor((x - STAIRS_FROM_X) / TREAD_M) + 1, 0, STAIRS_RISERS)
+
+
+def test_feet_land_on_the_treads_of_stairs(body):
+    top_x = STAIRS_FROM_X + STAIRS_RISERS * TREAD_M + 1.5
+    route = np.array([[top_x, 0.0, STAIRS_RISERS * RISER_M], [0.0, 0.0, 0.0]])
+    cap = script_capture(route, stairs_floor, (0.0, 0.0), 0.0, 30.0, seed=3, body=body)
+    w = cap.wearer
+    assert w.pelvis[:, 2].max() - w.pelvis[0, 2] > 0.8 * STAIRS_RISERS * RISER_M  # it climbed
+    for person in (cap.wearer, cap.second):
+        verts = foot_vertices(body, person)
+        ground = lambda x: stairs_floor(x[..., 0], x[..., 1])  # noqa: E731
+        check_stable_feet_on_ground(verts, ground, person.name)
+        for side, x in verts.items():
+            # no sole vertex in a riser or under a tread
+            assert (x[..., 2] - ground(x)).min() > -0.005, f"{person.name} {side} foot inside the stairs"
+        assert max(stance_slips(person, verts)) < 0.01
 
 
 def test_standing_feet_are_on_the_floor_and_do_not_slide(capture, body):
@@ -190,3 +297,48 @@ def test_pn_studio_frames_encode_and_convert_back(capture, body):
     back = bvh_to_smpl(bvh, shape.joints)
     pelvis_smpl = (w.trans[frames] + shape.joints[0]) @ R_WORLD_SMPL  # world -> PN's Y-up frame
     np.testing.assert_allclose(back.trans + shape.joints[0], pelvis_smpl, atol=1e-4)
+
+
+def scene_inside_depth(scene):
+    """points (P, 3) -> how far each is inside the scene (> 0 inside): the offset from the closest surface point
+    against that face's outward normal (floors face up, so under a floor is inside)."""
+    import open3d as o3d
+    rays = o3d.t.geometry.RaycastingScene()
+    rays.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
+                       o3d.core.Tensor(scene.faces.astype(np.uint32)))
+    normals = scene.face_normals()
+
+    def depth(points):
+        found = rays.compute_closest_points(o3d.core.Tensor(np.asarray(points, np.float32)))
+        closest = found["points"].numpy().astype(float)
+        face = found["primitive_ids"].numpy().astype(np.int64)
+        return -((points - closest) * normals[face]).sum(axis=1)
+
+    return depth
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_no_body_inside_any_scene(name, body):
+    """Short captures of every scene: no vertex of either body inside a wall, furniture, stairs or under the
+    floor (feet may touch it: 5 mm), and no pelvis closer than 0.3 m to a wall."""
+    import open3d as o3d
+    from hisc4d.sim.capture import _script_within, scene_floor
+    scene = make_scene(name, 0)
+    motion = _script_within(scene, scene_floor(scene), 24.0, 0, body)
+    depth = scene_inside_depth(scene)
+    walls = o3d.t.geometry.RaycastingScene()
+    wall_faces = scene.faces[scene.label_mask("wall", "marker")]
+    walls.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
+                        o3d.core.Tensor(wall_faces.astype(np.uint32)))
+    frames = np.arange(0, len(motion.times_s), 25)
+    for person in (motion.wearer, motion.second):
+        with torch.no_grad():
+            v = body(torch.as_tensor(person.poses[frames], dtype=torch.float32),
+                     torch.as_tensor(person.betas, dtype=torch.float32),
+                     torch.as_tensor(person.trans[frames], dtype=torch.float32)).vertices.numpy().astype(float)
+        inside = depth(v.reshape(-1, 3)).reshape(v.shape[:2])
+        worst = np.unravel_index(inside.argmax(), inside.shape)
+        assert inside.max() < 0.005, (f"{name}: {person.name} vertex {worst[1]} {inside.max():.3f} m inside the "
+                                      f"scene at {motion.times_s[frames[worst[0]]]:.2f} s")
+        gap = walls.compute_distance(o3d.core.Tensor(person.pelvis.astype(np.float32))).numpy()
+        assert gap.min() > 0.3, f"{name}: {person.name} pelvis {gap.min():.2f} m from a wall"
