@@ -122,7 +122,7 @@ def test_self_penetration_depth_behind_the_other_region():
     normals = torch.zeros_like(verts)
     normals[..., 2] = 1.0
     pairs = [(torch.tensor([121, 122]), torch.arange(121))]
-    value = self_terms.self_penetration(verts, normals, pairs)
+    value = self_terms.self_penetration(verts, normals, pairs, self_terms.penetration_partners(verts, pairs))
     assert value.item() == pytest.approx(0.01)  # only the vertex 1 cm behind region B, in both frames, / k
     value.backward()
     assert (verts.grad[:, 121, 2] < 0).all()  # descent pushes it out along the normal
@@ -137,7 +137,7 @@ def test_scene_field_on_a_floor(floor):
 
 def test_scene_collision_pushes_a_vertex_out_of_the_floor(floor):
     v = leaf([[[0.1, 0.2, -0.01], [0.3, 0.1, 0.05]]])
-    value = scene.scene_collision(v, floor)
+    value = scene.scene_collision(floor.signed_distance(v))
     assert value.item() == pytest.approx(0.01, abs=1e-5)
     value.backward()
     assert v.grad[0, 0, 2] < 0 and abs(v.grad[0, 0, 0]) < 1e-6  # up, along the normal
@@ -148,7 +148,7 @@ def test_foot_contact_pulls_the_stable_foot_down(floor):
     left = leaf(np.array([[[0.1, 0.1, 0.03], [0.15, 0.1, 0.03]]] * 3))
     right = leaf(np.array([[[0.1, 0.4, 0.2], [0.15, 0.4, 0.2]]] * 3))
     stable = torch.tensor([[True, False]] * 3)
-    value = scene.foot_contact(left, right, stable, floor)
+    value = scene.foot_contact(floor.signed_distance(left), floor.signed_distance(right), stable)
     assert value.item() == pytest.approx(0.03 ** 2, rel=1e-3)
     value.backward()
     assert (left.grad[..., 2] > 0).all() and (right.grad == 0).all()

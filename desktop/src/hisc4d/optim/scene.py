@@ -1,27 +1,26 @@
-"""The scene-aware terms L_scene (paper Sec. 3.3.3), on the signed distance of `SceneField`."""
+"""The scene-aware terms L_scene (paper Sec. 3.3.3), on signed distances s(v) from `SceneField` (one field lookup per
+iteration serves both terms)."""
 
 from __future__ import annotations
 
 import torch
 
-from hisc4d.optim.scene_field import SceneField
 
-
-def foot_contact(left: torch.Tensor, right: torch.Tensor, stable: torch.Tensor, field: SceneField) -> torch.Tensor:
+def foot_contact(left_distance: torch.Tensor, right_distance: torch.Tensor, stable: torch.Tensor) -> torch.Tensor:
     """L_cont = 1/k sum_{j=1}^{k} sum_{v in F_j} 1/|F_j| min_{p in S} ||v - p||_2^2
 
-    F_j: the vertices of the foot stable in frame j (left, right (k, n, 3); stable (k, 2)), S the scene; the
-    squared distance to the nearest scene surface is the squared signed distance."""
-    total = left.new_zeros(())
-    for side, foot in enumerate((left, right)):
-        d2 = field.signed_distance(foot).square().mean(-1)
-        total = total + (d2 * stable[:, side]).sum()
-    return total / left.shape[0]
+    F_j: the vertices of the foot stable in frame j (stable (k, 2)), S the scene; the squared distance to the
+    nearest scene surface is the squared signed distance s(v)^2; left_distance, right_distance (k, n) are s(v) of
+    each foot's vertices."""
+    total = left_distance.new_zeros(())
+    for side, d in enumerate((left_distance, right_distance)):
+        total = total + (d.square().mean(-1) * stable[:, side]).sum()
+    return total / left_distance.shape[0]
 
 
-def scene_collision(vertices: torch.Tensor, field: SceneField) -> torch.Tensor:
+def scene_collision(signed_distance: torch.Tensor) -> torch.Tensor:
     """L_coll = 1/k sum_{i=1}^{k} sum_{v in M_i} max(0, (S_v - v) . n_{S_v})
 
-    S_v the closest scene point to vertex v, n_{S_v} the scene's unit normal there; (S_v - v) . n_{S_v} is minus
-    the signed distance, positive for a vertex behind the surface. vertices (k, N, 3)."""
-    return torch.relu(-field.signed_distance(vertices)).sum() / vertices.shape[0]
+    S_v the closest scene point to vertex v, n_{S_v} the scene's unit normal there; (S_v - v) . n_{S_v} = -s(v),
+    minus the signed distance (k, N) of the vertices, positive for a vertex behind the surface."""
+    return torch.relu(-signed_distance).sum() / signed_distance.shape[0]

@@ -41,20 +41,31 @@ def pose_prior(body_pose: torch.Tensor, imu_pose: torch.Tensor, iteration: int) 
     return (body_pose - imu_pose).square().sum(-1).mean() / max(iteration, 1)
 
 
+def penetration_partners(vertices: torch.Tensor, region_pairs: list[tuple[torch.Tensor, torch.Tensor]],
+                         max_distance: float = 0.1) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """For each pair (A, B) of regions: b = argmin_{b in B} ||a - b|| of every a in A, (k, |A|) indices into B, and
+    whether b is within `max_distance` (no gradient; refreshed now and then, not at every iteration)."""
+    out = []
+    with torch.no_grad():
+        for ia, ib in region_pairs:
+            dist, nearest = torch.cdist(vertices[:, ia], vertices[:, ib]).min(-1)
+            out.append((nearest, dist < max_distance))
+    return out
+
+
 def self_penetration(vertices: torch.Tensor, normals: torch.Tensor,
-                     region_pairs: list[tuple[torch.Tensor, torch.Tensor]], max_distance: float = 0.1) -> torch.Tensor:
+                     region_pairs: list[tuple[torch.Tensor, torch.Tensor]],
+                     partners: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
     """L_pen = 1/k sum_{i=1}^{k} sum_{(A,B)} sum_{a in A} max(0, (b - a) . n_b),  b = argmin_{b in B} ||a - b||
 
-    A, B: vertex sets of two body regions (indices into vertices (k, N, 3)), n_b the outward unit normal at b. a is
-    inside region B when it lies behind b's surface. The paper writes (a - b) . n_b, which penalises the same
-    pairs with inward normals. Pairs farther apart than `max_distance` are not penetrations (the nearest vertex of
-    a distant region says nothing about inside or outside)."""
+    A, B: vertex sets of two body regions (indices into vertices (k, N, 3)), n_b the outward unit normal at b, b
+    from `penetration_partners`. a is inside region B when it lies behind b's surface. The paper writes
+    (a - b) . n_b, which penalises the same pairs with inward normals. Pairs farther apart than the partners'
+    `max_distance` are not penetrations (the nearest vertex of a distant region says nothing about inside)."""
     total = vertices.new_zeros(())
-    for ia, ib in region_pairs:
+    for (ia, ib), (nearest, near) in zip(region_pairs, partners):
         a, b, nb = vertices[:, ia], vertices[:, ib], normals[:, ib]
-        with torch.no_grad():
-            dist, nearest = torch.cdist(a, b).min(-1)
         idx = nearest[..., None].expand(-1, -1, 3)
         depth = ((b.gather(1, idx) - a) * nb.gather(1, idx)).sum(-1)
-        total = total + (torch.relu(depth) * (dist < max_distance)).sum()
+        total = total + (torch.relu(depth) * near).sum()
     return total / vertices.shape[0]

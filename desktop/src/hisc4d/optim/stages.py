@@ -119,11 +119,13 @@ class WindowProblem:
         joints = place(local.joints, rot, trans, self.kin.pelvis)
         verts = place(x, rot, trans, self.kin.pelvis)
         left, right = verts[:, lv.left_foot], verts[:, lv.right_foot]
+        nl, nr = left.shape[1], right.shape[1]
+        s = self.field.signed_distance(torch.cat([left, right, verts[:, lv.collision]], 1))
         out = {
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
-            "cont": scene.foot_contact(left, right, self.stable, self.field),
-            "coll": scene.scene_collision(verts[:, lv.collision], self.field),
+            "cont": scene.foot_contact(s[:, :nl], s[:, nl:nl + nr], self.stable),
+            "coll": scene.scene_collision(s[:, nl + nr:]),
         }
         if stage >= 2:
             out["rot"] = smooth.rotation_smoothness(rot)
@@ -132,7 +134,9 @@ class WindowProblem:
             body = self.body_pose()
             out["pose"] = smooth.pose_smoothness(body)
             out["prior"] = self_terms.pose_prior(body, d.imu_body_pose, iteration)
-            out["pen"] = self_terms.self_penetration(verts, turn(n, rot), lv.region_pairs)
+            if (iteration - 1) % cfg.reassign_every == 0:
+                self.partners = self_terms.penetration_partners(verts, lv.region_pairs)
+            out["pen"] = self_terms.self_penetration(verts, turn(n, rot), lv.region_pairs, self.partners)
         if d.lidar_position is not None:
             head_rot = rot @ local.rotations[:, HEAD]
             out["l2h"] = physical.lidar_head(d.lidar_position, head_rot, joints[:, HEAD], d.lidar_to_head)
