@@ -104,7 +104,8 @@ def test_a_folder_without_the_device(sim_capture, tmp_path):
         open_capture(tmp_path, wearer="nope.bvh")
 
 
-def copy_events(src: Path, dst: Path, start: int, stop: int) -> None:
+def copy_events(src: Path, dst: Path, start: int, stop: int, extra=()) -> None:
+    """Events start..stop of a log into a new one, then the (channel, bytes) of extra."""
     r = lcm.EventLog(str(src), "r")
     w = lcm.EventLog(str(dst), "w", overwrite=True)
     for k in itertools.count():
@@ -113,6 +114,8 @@ def copy_events(src: Path, dst: Path, start: int, stop: int) -> None:
             break
         if k >= start:
             w.write_event(ev.timestamp, ev.channel, ev.data)
+    for channel, data in extra:
+        w.write_event(0, channel, data)
     r.close()
     w.close()
 
@@ -179,3 +182,30 @@ def test_tum_round_trip_and_bad_lines(tmp_path):
     (tmp_path / "bad.tum").write_text("# t x y z qx qy qz qw\n1.0 2 3 4 0 0 0 1\n2.0 2 3\n")
     with pytest.raises(HiscError, match="bad.tum: line 3: 3 values"):
         read_tum(tmp_path / "bad.tum")
+
+
+def test_odometry_poses_and_sync_events_of_the_device(sim_capture, tmp_path):
+    from hisc4d.msgs import CHANNEL_ODOMETRY, CHANNEL_SYNC, odometry_pose_t, sync_event_t
+
+    extra = []
+    for k in range(12):
+        o = odometry_pose_t()
+        o.sensor_time_ns = 1_234_000_000_000 + 50_000_000 * (k + 1)
+        o.frame_id = k
+        o.position = [0.1 * k, 0.0, 1.5]
+        o.orientation = [np.cos(0.1), 0.0, 0.0, np.sin(0.1)]  # w, x, y, z: 0.2 rad about z
+        o.velocity = [2.0, 0.0, 0.0]
+        o.state = o.STATE_TRACKING
+        extra.append((CHANNEL_ODOMETRY, o.encode()))
+    s = sync_event_t()
+    s.stream, s.kind, s.peak_time_ns, s.peak_height, s.prominence, s.fit_stderr_ns = "lidar", 1, 1_237_073_700_000, \
+        0.23, 0.45, 800.0
+    extra.append((CHANNEL_SYNC, s.encode()))
+    copy_events(sim_capture / "capture.lcm", tmp_path / "capture.lcm", 0, 3000, extra)
+    cap = open_capture(tmp_path, warn=lambda m: None)
+    odo = cap.odometry
+    assert len(odo) == 12 and odo.times_s[0] == pytest.approx(1234.05) and np.allclose(odo.positions[3], [0.3, 0, 1.5])
+    assert np.allclose(odo.quaternions[0], [0, 0, np.sin(0.1), np.cos(0.1)])  # scipy's x, y, z, w
+    ev = cap.sync_events[0]
+    assert ev["stream"] == "lidar" and ev["kind"] == "end" and ev["peak_time_s"] == pytest.approx(1237.0737)
+    assert ev["fit_stderr_s"] == pytest.approx(8e-7)
