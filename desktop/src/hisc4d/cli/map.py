@@ -27,6 +27,8 @@ def add_parser(sub) -> None:
     p.add_argument("--keyframe-angle", type=float, default=10.0, help="degrees between keyframes (default 10)")
     p.add_argument("--voxel", type=float, default=0.05, help="map voxel in m (default 0.05)")
     p.add_argument("--sc-threshold", type=float, default=0.2, help="Scan Context distance to accept (default 0.2)")
+    p.add_argument("--loop-gap", type=float, default=20.0, help="s: a loop joins places visited at least this "
+                   "long apart (default 20)")
     p.add_argument("--no-mesh", action="store_true", help="skip the scene mesh")
     p.add_argument("--force", action="store_true", help="recompute every stage")
     p.add_argument("--no-progress", action="store_true")
@@ -42,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         raise HiscError(f"{args.capture}: no such capture")
     if args.odom is not None and not args.odom.is_file():
         raise HiscError(f"{args.odom}: no such trajectory file (--odom)")
-    for name in ("keyframe_distance", "keyframe_angle", "voxel", "sc_threshold"):
+    for name in ("keyframe_distance", "keyframe_angle", "voxel", "sc_threshold", "loop_gap"):
         if not getattr(args, name) > 0:
             raise HiscError(f"map: --{name.replace('_', '-')} must be positive")
     if args.output.exists() and not args.output.is_dir():
@@ -50,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     base = SlamParams()
     params = SlamParams(
         keyframes=replace(base.keyframes, distance_m=args.keyframe_distance, angle_deg=args.keyframe_angle),
-        scan_context=replace(base.scan_context, threshold=args.sc_threshold),
+        scan_context=replace(base.scan_context, threshold=args.sc_threshold, exclude_recent_s=args.loop_gap),
         loops=base.loops,
         map=replace(base.map, voxel_m=args.voxel),
         mesh=not args.no_mesh,

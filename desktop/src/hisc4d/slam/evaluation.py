@@ -108,3 +108,57 @@ def map_errors(map_points: np.ndarray, scene_ply: str | Path, observed_points: n
     d_scene, _ = cKDTree(map_points).query(reference)
     a, b = float(d_map.mean()), float(d_scene.mean())
     return MapErrors(a, b, 0.5 * (a + b), float((d_map > 0.1).mean()))
+
+
+def score(capture: str | Path, out: str | Path) -> dict:
+    """Errors of the SLAM result in OUT against CAPTURE's ground truth (trajectory before/after, map)."""
+    from hisc4d.slam.keyframes import level_frame
+    from hisc4d.slam.pipeline import load_keyframes
+    from hisc4d.slam.trajectory import read_tum
+
+    capture, out = Path(capture), Path(out)
+    gt = ground_truth_trajectory(capture / "gt.npz")
+    keys = load_keyframes(out)
+    before = trajectory_errors(read_tum(out / "traj_odom.txt").transformed(keys.levelling), gt)
+    after = trajectory_errors(read_tum(out / "traj_slam.txt"), gt)
+    seen = np.vstack([transform_points(level_frame(g), c.points.astype(np.float64))
+                      for g, c in zip(gt.at(keys.times), keys.clouds)])
+    map_pts = np.asarray(o3d.io.read_point_cloud(str(out / "map.ply")).points)
+    m = map_errors(transform_points(after.gt_T_est, map_pts), capture / "scene.ply", seen)
+    return {"ate_before_m": before.ate_rmse_m, "ate_after_m": after.ate_rmse_m,
+            "start_to_end_before_m": before.start_to_end_m, "start_to_end_after_m": after.start_to_end_m,
+            "map_to_scene_m": m.map_to_scene_m, "scene_to_map_m": m.scene_to_map_m, "chamfer_m": m.chamfer_m,
+            "map_over_10cm": m.over_10cm}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m hisc4d.slam.evaluation stand-in CAPTURE ODOM.txt` writes the drifted-truth stand-in front end;
+    `python -m hisc4d.slam.evaluation score CAPTURE OUT` prints the errors of `hisc4d map CAPTURE -o OUT`."""
+    import argparse
+    import json
+
+    from hisc4d.slam.trajectory import write_tum
+
+    parser = argparse.ArgumentParser(prog="python -m hisc4d.slam.evaluation", description=main.__doc__)
+    sub = parser.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("stand-in", help="write the drifted true trajectory (a test front end)")
+    s.add_argument("capture", type=Path)
+    s.add_argument("output", type=Path)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--exact", action="store_true", help="no drift: the true trajectory")
+    c = sub.add_parser("score", help="errors of a SLAM output folder against the ground truth")
+    c.add_argument("capture", type=Path)
+    c.add_argument("out", type=Path)
+    args = parser.parse_args(argv)
+    if args.what == "stand-in":
+        gt = ground_truth_trajectory(args.capture / "gt.npz")
+        traj = gt.transformed(invert(gt.poses[0])) if args.exact else drifted_trajectory(gt, args.seed)
+        write_tum(args.output, traj, "stand-in front end: " + ("true" if args.exact else "drifted true") +
+                  " trajectory in the first scan's frame")
+    else:
+        print(json.dumps({k: round(v, 4) for k, v in score(args.capture, args.out).items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

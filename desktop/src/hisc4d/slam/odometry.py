@@ -56,7 +56,5 @@ def run_odometry(capture: Path, files: CaptureFiles, out_tum: Path, executable: 
             cmd[2:2] = ["--meta", str(files.meta)]
     proc = subprocess.run(cmd + ["--progress"], stdout=subprocess.PIPE, stderr=None, text=True)
     if proc.returncode != 0:
-        last = (proc.stdout or "").strip().splitlines()
-        raise HiscError(f"{exe.name} failed on {files.lidar} (exit {proc.returncode}): "
-                        f"{last[-1] if last else 'no message'}")
+        raise HiscError(f"{exe.name} failed on {files.lidar} (exit {proc.returncode}; its message is above)")
     return read_tum(out_tum)

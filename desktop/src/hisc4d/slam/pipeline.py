@@ -79,9 +79,10 @@ def save_keyframes(out: Path, k: Keyframes) -> None:
 
 def load_keyframes(out: Path) -> Keyframes:
     a = np.load(out / "keyframes.npz")
-    c = np.load(out / "keyframe_clouds.npz")
-    bounds = np.r_[0, np.cumsum(c["sizes"])]
-    clouds = [kf.KeyframeCloud(c["points"][s:e], c["views"][s:e]) for s, e in zip(bounds[:-1], bounds[1:])]
+    with np.load(out / "keyframe_clouds.npz") as c:  # each c[key] reads the whole array again: once each
+        sizes, points, views = c["sizes"], c["points"], c["views"]
+    bounds = np.r_[0, np.cumsum(sizes)]
+    clouds = [kf.KeyframeCloud(points[s:e], views[s:e]) for s, e in zip(bounds[:-1], bounds[1:])]
     return Keyframes(a["times"], a["frame_ids"], a["levels"], a["descriptors"], a["levelling"],
                      float(a["tilt_deg"]), clouds, a["optimised_levels"] if "optimised_levels" in a else None)
 
@@ -138,13 +139,21 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     def fresh(*names: str) -> bool:
         return force or not all((out / n).is_file() for n in names)
 
+    cpu = {"t": time.process_time()}
+
     def timed(name: str, t0: float) -> None:
+        """Wall seconds of the stage, and CPU seconds of this process (steadier on a shared machine)."""
+        now = time.process_time()
         timing[name] = round(time.perf_counter() - t0, 3)
+        timing[name + "_cpu"] = round(now - cpu["t"], 3)
+        cpu["t"] = now
         timing_path.write_text(json.dumps(timing, indent=1))
 
     odom_path = out / "traj_odom.txt"
     if fresh("traj_odom.txt"):
         t0 = time.perf_counter()
+        cpu["t"] = time.process_time()
+    cpu["t"] = time.process_time()
         if odom_tum is not None:
             odom = read_tum(odom_tum)
             shutil.copyfile(odom_tum, odom_path)
@@ -155,6 +164,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     odom = read_tum(odom_path)
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     if fresh("keyframes.npz", "keyframe_clouds.npz"):
         keys = make_keyframes(capture, odom, params, progress)
         save_keyframes(out, keys)
@@ -164,6 +174,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         keys = load_keyframes(out)
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     reg_clouds = None
 
     def registration_clouds():
@@ -184,6 +195,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         loops = loops_from_json(json.loads((out / "loops.json").read_text()))
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     level_odom = odom.transformed(keys.levelling)
     if fresh("traj_slam.txt") or keys.optimised is None:
         with tqdm(total=len(keys.times) - 1, desc="keyframe edges", unit="edge", disable=not progress or None,
@@ -199,6 +211,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         slam = read_tum(out / "traj_slam.txt")
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     if fresh("map.ply"):
         gmap = build_map(keys.clouds, keys.optimised, params.map)
         write_map(out / "map.ply", gmap)
@@ -208,12 +221,14 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         gmap = read_map(out / "map.ply")
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     if params.mesh and fresh("scene_mesh.ply"):
         mesh = scene_mesh(gmap, params.map)
         o3d.io.write_triangle_mesh(str(out / "scene_mesh.ply"), mesh)
         timed("mesh", t0)
 
     t0 = time.perf_counter()
+    cpu["t"] = time.process_time()
     plot_top_view(out / "trajectory_top.png", level_odom, slam, keys.optimised[:, :3, 3], loops,
                   capture.name, gmap.points)
     timed("plot", t0)
