@@ -97,8 +97,13 @@ def run(a, sim: Path, work: Path) -> int:
     cpu0, t0 = cpu_seconds(daemon.pid), time.monotonic()
     replays = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for cmd in (sensors, suits)]
-    results = [r.communicate() for r in replays]
+    replay_cpu = 0.0
+    for r in replays:  # each prints one line at its end: waiting before reading cannot fill its pipe
+        _, status, usage = os.wait4(r.pid, 0)
+        r.returncode = os.waitstatus_to_exitcode(status)
+        replay_cpu += usage.ru_utime + usage.ru_stime
     cpu1, t1 = cpu_seconds(daemon.pid), time.monotonic()
+    results = [(r.stdout.read(), r.stderr.read()) for r in replays]
     for r, (_, err) in zip(replays, results):
         if r.returncode != 0:
             print(err, file=sys.stderr)
@@ -128,7 +133,11 @@ def run(a, sim: Path, work: Path) -> int:
         print(f"{name:13s} sent {sent[name]:8d}  logged {logged[name]:8d}  lost {sent[name] - logged[name]}")
     print(f"drops reported by the daemon: {drops}")
     print(f"written: {written / 1e9:.2f} GB in {len(manifest['files'])} files ({written / wall / 1e6:.0f} MB/s)")
-    print(f"daemon CPU: {cpu:.1f} % of one core (utime + stime {cpu1 - cpu0:.1f} s over {wall:.1f} s)")
+    received = sum(s["count"] for s in streams.values())
+    print(f"daemon CPU: {cpu:.1f} % of one core (utime + stime {cpu1 - cpu0:.1f} s over {wall:.1f} s), "
+          f"{1e6 * (cpu1 - cpu0) / max(received, 1):.1f} us per datagram logged")
+    print(f"hisc-replay CPU (both): {100.0 * replay_cpu / wall:.1f} % of one core")
+    print(f"machine: load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     lost = any(sent[n] != logged[n] for n in sent) or any(drops.values())
     if lost:
         print("FAILED: datagrams were lost", file=sys.stderr)
