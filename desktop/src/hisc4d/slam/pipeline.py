@@ -153,7 +153,6 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     if fresh("traj_odom.txt"):
         t0 = time.perf_counter()
         cpu["t"] = time.process_time()
-    cpu["t"] = time.process_time()
         if odom_tum is not None:
             odom = read_tum(odom_tum)
             shutil.copyfile(odom_tum, odom_path)
