@@ -33,10 +33,10 @@ def add_parser(sub) -> None:
         "sim-render",
         help="draw scan frames of a simulated capture in the world with both ground-truth bodies",
         description="Decode a few scan frames from DIR/capture.lcm (this project's decoder), place every column in "
-        "the world with the ground-truth LiDAR pose at its firing time (DIR/gt.npz) and draw them from behind the "
-        "wearer: points coloured by height, the second person's points and the wearer's own highlighted, both "
-        "ground-truth bodies as meshes. The frames are spread over the capture, each the one of its stretch in "
-        "which the second person shows most.",
+        "the world with the ground-truth LiDAR pose at its firing time (DIR/gt.npz) and draw them from above, behind "
+        "the wearer and to the side: points coloured by height, the second person's points and the wearer's own "
+        "highlighted, both ground-truth bodies as meshes. The frames are spread over the capture, each the one of its "
+        "stretch in which the second person shows most.",
     )
     r.add_argument("capture", type=Path, metavar="DIR", help="a folder written by hisc4d sim")
     r.add_argument("--frames", type=int, default=3, help="how many frames (default 3, at most 9)")

@@ -1,7 +1,7 @@
 """Scan frames of a simulated capture in the world, with both ground-truth bodies (`hisc4d sim-render`).
 
 A visualisation of the simulation, so it reads the ground truth (gt.npz): each column's points go into the world
-with the true LiDAR pose at that column's firing time. The picture is a perspective view from behind and above
+with the true LiDAR pose at that column's firing time. The picture is a perspective view from above and behind
 the wearer, rendered by ray casting the two body meshes (Open3D, headless) and splatting the decoded points into
 the same depth buffer.
 """
@@ -31,6 +31,7 @@ PANEL_PX = (900, 640)  # width, height of one frame's view
 FOV_DEG = 60.0
 CUT_ABOVE_SENSOR_M = 0.8  # ceilings and upper walls would hide the people from an elevated view
 KEEP_WITHIN_M = 25.0      # horizontal distance from the sensor
+VIEW_OFF_AXIS_DEG = 50.0  # the camera's bearing from straight behind the wearer
 BODY_COLOURS = {"wearer": (0.35, 0.55, 0.85), "second": (0.95, 0.6, 0.2)}
 SECOND_POINTS = (0.85, 0.0, 0.55)
 WEARER_POINTS = (0.0, 0.0, 0.0)
@@ -73,7 +74,8 @@ def look_at(eye: np.ndarray, target: np.ndarray, width: int, height: int, fov_de
 
 def view_behind_wearer(wearer: np.ndarray, second: np.ndarray, heading: np.ndarray, width: int,
                        height: int) -> Camera:
-    """From behind and above the wearer, looking at the pair (at the wearer's heading when they are apart)."""
+    """From above, behind the wearer and off to the side (so that neither body hides the other), looking at the
+    pair (along the wearer's heading when they are far apart)."""
     gap = second[:2] - wearer[:2]
     sep = float(np.linalg.norm(gap))
     if 0.5 < sep < 12.0:
@@ -83,7 +85,9 @@ def view_behind_wearer(wearer: np.ndarray, second: np.ndarray, heading: np.ndarr
         target = wearer + np.r_[3.0 * direction, 0.0]
         sep = 6.0
     back = max(5.0, 0.8 * sep + 4.0)
-    eye = target + np.r_[-back * direction, 0.75 * back]
+    side = np.array([-direction[1], direction[0]])
+    yaw = np.radians(VIEW_OFF_AXIS_DEG)
+    eye = target + np.r_[back * (-np.cos(yaw) * direction + np.sin(yaw) * side), 0.75 * back]
     return look_at(eye, target - np.array([0.0, 0.0, 0.6]), width, height)
 
 
@@ -217,11 +221,9 @@ def render_view(view: ScanView, faces: np.ndarray, width: int, height: int) -> t
     colour[second] = SECOND_POINTS
     colour[wearer] = WEARER_POINTS
     u, v, z = cam.project(pts)
-    person = second | wearer
     pix, pz, pc = [], [], []
-    for du, dv in np.ndindex(3, 3):  # one pixel per scene point, 3 x 3 for the people's points
-        du, dv = du - 1, dv - 1
-        sel = person if (du or dv) else np.ones(len(u), bool)
+    for du, dv in np.ndindex(2, 2):  # one pixel a point, 2 x 2 for the few on the wearer
+        sel = wearer if (du or dv) else np.ones(len(u), bool)
         uu, vv = u[sel] + du, v[sel] + dv
         ok = (z[sel] > 0.1) & (uu >= 0) & (uu < width) & (vv >= 0) & (vv < height)
         pix.append((vv * width + uu)[ok])
@@ -279,6 +281,7 @@ def render_capture(capture_dir: str | Path, out_png: str | Path, frames: int = 3
     views = load_views(d, pick_frames(gt, frames), body)
     plot_scan_views(views, body.faces.numpy(), out_png,
                     f"simulated {gt['scene']} capture (seed {int(gt['seed'])}): scan frames in the world, each column "
-                    f"placed with the true LiDAR pose at its firing time\nviewed from behind the wearer; points more "
-                    f"than {CUT_ABOVE_SENSOR_M} m above the sensor or {KEEP_WITHIN_M:.0f} m from it are left out")
+                    f"placed with the true LiDAR pose at its firing time\nviewed from above, behind the wearer and to "
+                    f"the side; points more than {CUT_ABOVE_SENSOR_M} m above the sensor or {KEEP_WITHIN_M:.0f} m from "
+                    f"it are left out")
     return views
