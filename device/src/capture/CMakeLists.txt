@@ -40,6 +40,7 @@ add_executable(capture_tests
   tests/test_event_log.cpp
   tests/test_gaps.cpp
   tests/test_input_event.cpp
+  tests/test_messages.cpp
   tests/test_rig_config.cpp
   tests/test_session.cpp
 )

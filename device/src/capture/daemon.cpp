@@ -87,9 +87,11 @@ void Daemon::shutdown() {
     quit_ = true;
   }
   wake_.notify_all();
-  if (writer_) writer_->stop("shutdown");
+  // The receiver first: it logs what is still in the socket buffers before the session closes.
   if (receiver_) receiver_->stop();
-  for (auto* t : {&receiver_thread_, &status_thread_, &sensor_thread_})
+  if (receiver_thread_.joinable()) receiver_thread_.join();
+  if (writer_) writer_->stop("shutdown");
+  for (auto* t : {&status_thread_, &sensor_thread_})
     if (t->joinable()) t->join();
 }
 

@@ -58,6 +58,23 @@ void EventLogFile::write(const std::string& channel, int64_t timestamp_us, const
 void EventLogFile::sync() {
   if (std::fflush(file_) != 0) fail("write failed");
   if (fdatasync(fileno(file_)) != 0) fail("sync failed");
+  synced_bytes_ = bytes_;
+  synced_events_ = events_;
+}
+
+void EventLogFile::abandon() {
+  if (!file_) return;
+  std::fclose(file_);
+  file_ = nullptr;
+  if (::truncate(path_.c_str(), off_t(synced_bytes_)) == 0) {
+    const int fd = open(path_.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd >= 0) {
+      fdatasync(fd);
+      ::close(fd);
+    }
+  }
+  bytes_ = synced_bytes_;
+  events_ = synced_events_;
 }
 
 void EventLogFile::close() {

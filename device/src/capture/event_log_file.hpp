@@ -24,10 +24,15 @@ class EventLogFile {
   // Hands buffered bytes to the kernel and waits until they are on the disk.
   void sync();
   void close();  // sync, then close; throws like write
+  // After a failed write (a full disk): closes without caring for errors and cuts the file back to what the last
+  // sync made durable, whole events only, which also frees room for the manifest.
+  void abandon();
 
   const std::string& path() const { return path_; }
   int64_t bytes() const { return bytes_; }
   int64_t events() const { return events_; }
+  int64_t synced_bytes() const { return synced_bytes_; }
+  int64_t synced_events() const { return synced_events_; }
   int last_errno() const { return last_errno_; }  // errno of the last failure, e.g. ENOSPC
   static size_t event_size(size_t channel_size, size_t data_size) { return 28 + channel_size + data_size; }
 
@@ -38,6 +43,7 @@ class EventLogFile {
   int64_t bytes_ = 0;
   int64_t events_ = 0;
   int last_errno_ = 0;
+  int64_t synced_bytes_ = 0, synced_events_ = 0;
 };
 
 }  // namespace hisc::capture

@@ -26,7 +26,11 @@ std::string session_name(int64_t real_ns) {
 
 LogSession::LogSession(const std::string& output_dir, int64_t real_ns, int64_t mono_ns, const SessionLimits& limits,
                        MetadataPtr metadata, size_t num_streams)
-    : limits_(limits), metadata_(std::move(metadata)), logged_(num_streams, 0), start_real_ns_(real_ns) {
+    : limits_(limits),
+      metadata_(std::move(metadata)),
+      logged_(num_streams, 0),
+      synced_logged_(num_streams, 0),
+      start_real_ns_(real_ns) {
   std::error_code ec;
   fs::create_directories(output_dir, ec);
   if (ec) throw file_error(output_dir, "cannot be created: " + ec.message());
@@ -43,6 +47,7 @@ LogSession::LogSession(const std::string& output_dir, int64_t real_ns, int64_t m
 void LogSession::open_next(int64_t mono_ns) {
   if (file_) {
     file_->close();
+    synced_logged_ = logged_;
     closed_.push_back({fs::path(file_->path()).filename().string(), file_->bytes(), file_->events()});
   }
   char name[32];
@@ -81,6 +86,14 @@ void LogSession::set_metadata(MetadataPtr metadata, int64_t mono_ns) {
 void LogSession::close() {
   if (!file_) return;
   file_->close();
+  closed_.push_back({fs::path(file_->path()).filename().string(), file_->bytes(), file_->events()});
+  file_.reset();
+}
+
+void LogSession::abandon() {
+  if (!file_) return;
+  file_->abandon();
+  logged_ = synced_logged_;
   closed_.push_back({fs::path(file_->path()).filename().string(), file_->bytes(), file_->events()});
   file_.reset();
 }

@@ -36,8 +36,12 @@ class LogSession {
   void write(const Event& event, int64_t mono_ns);
   // New metadata (e.g. the sensor came back): written at once and at the start of every later file.
   void set_metadata(MetadataPtr metadata, int64_t mono_ns);
-  void sync() { file_->sync(); }
+  void sync() {
+    file_->sync();
+    synced_logged_ = logged_;
+  }
   void close();
+  void abandon();  // after a failed write: the current file cut back to its last sync (EventLogFile::abandon)
 
   const std::string& name() const { return name_; }
   const std::string& dir() const { return dir_; }
@@ -59,6 +63,7 @@ class LogSession {
   int64_t file_opened_mono_ns_ = 0, metadata_written_mono_ns_ = 0;
   std::vector<FileRecord> closed_;
   std::vector<int64_t> logged_;
+  std::vector<int64_t> synced_logged_;  // logged_ as of the last sync, what abandon() keeps
   int64_t start_real_ns_ = 0;
 };
 

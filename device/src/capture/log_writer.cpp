@@ -11,7 +11,7 @@
 namespace hisc::capture {
 
 namespace {
-constexpr int64_t kCheckNs = 1000000000;     // free space and rate
+constexpr int64_t kCheckNs = 1000000000;     // data rate, for the time left
 constexpr int64_t kManifestNs = 2000000000;  // manifest rewrite while recording
 
 std::string disk_full_message(long long free, long long limit, const std::string& dir) {
@@ -152,17 +152,18 @@ void LogWriter::periodic(int64_t mono_ns) {
     finish("write_error", e.what());
     return;
   }
+  // Free space after every batch (a statvfs is a microsecond), so that the limit is seen before the disk fills.
+  free_bytes_ = free_bytes(session_->dir());
+  if (free_bytes_ >= 0 && free_bytes_ < config_.min_free_bytes) {
+    finish("disk_full", disk_full_message(free_bytes_, config_.min_free_bytes, session_->dir()));
+    return;
+  }
   if (mono_ns - last_check_ns_ >= kCheckNs) {
     const int64_t bytes = session_->bytes();
     const double rate = double(bytes - bytes_at_check_) * 1e9 / double(mono_ns - last_check_ns_);
-    free_bytes_ = free_bytes(session_->dir());
     remaining_s_ = rate > 0 && free_bytes_ >= 0 ? double(free_bytes_ - config_.min_free_bytes) / rate : -1;
     bytes_at_check_ = bytes;
     last_check_ns_ = mono_ns;
-    if (free_bytes_ >= 0 && free_bytes_ < config_.min_free_bytes) {
-      finish("disk_full", disk_full_message(free_bytes_, config_.min_free_bytes, session_->dir()));
-      return;
-    }
   }
   if (mono_ns - last_manifest_ns_ >= kManifestNs) {
     last_manifest_ns_ = mono_ns;
@@ -184,12 +185,17 @@ void LogWriter::finish(const std::string& reason, const std::string& message) {
     queued_bytes_ = 0;
   }
   std::string why = message;
+  const bool failed = reason == "write_error" || reason == "disk_full";
   try {
-    if (reason != "write_error" && reason != "disk_full")
+    if (!failed)
       for (const Event& e : rest) session_->write(e, mono_now_ns());
-    session_->close();
+    if (failed)
+      session_->abandon();
+    else
+      session_->close();
   } catch (const Error& e) {
     if (why.empty()) why = e.what();
+    session_->abandon();
   }
   ManifestStop stop{real_now_ns(), reason, why};
   try {

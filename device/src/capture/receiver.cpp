@@ -67,13 +67,20 @@ void Receiver::run() {
     for (int i = 0; i < n; ++i)
       if (events[i].data.u32 < 3) drain(Socket(events[i].data.u32));
   }
+  // What arrived before the stop is still logged: the sockets are read until they are empty (for at most a
+  // second, as a sensor that keeps sending never leaves them empty).
+  const int64_t deadline = mono_now_ns() + 1000000000;
+  for (bool more = true; more && mono_now_ns() < deadline;) {
+    more = false;
+    for (Socket s : {kLidar, kImu, kMocap}) more = drain(s) || more;
+  }
 }
 
-void Receiver::drain(Socket which) {
+bool Receiver::drain(Socket which) {
   const UdpSocket& socket = sockets_[which];
   for (int b = 0; b < kMaxBatchesPerWake; ++b) {
     const int n = batch_.receive(socket);
-    if (n == 0) return;
+    if (n == 0) return b > 0;
     refresh_metadata();
     const uint64_t generation = writer_.generation();
     if (generation != generation_) {
@@ -82,7 +89,7 @@ void Receiver::drain(Socket which) {
     }
     // The kernel's count of datagrams it had to drop on this socket (a full receive buffer).
     const uint32_t drops = batch_.kernel_drops();
-    if (drops > kernel_drops_[which]) {
+    if (drops > kernel_drops_[which]) {  // a batch that reports none leaves the count as it was
       const int stream = which == kLidar ? streams_.lidar : which == kImu ? streams_.imu : streams_.other_mocap;
       streams_.all[size_t(stream)]->drops.fetch_add(drops - kernel_drops_[which], std::memory_order_relaxed);
       kernel_drops_[which] = drops;
@@ -94,6 +101,7 @@ void Receiver::drain(Socket which) {
         handle_ouster(which, batch_.datagram(i));
     }
   }
+  return true;
 }
 
 void Receiver::refresh_metadata() {
@@ -104,6 +112,10 @@ void Receiver::refresh_metadata() {
   lidar_gaps_.reset();
   imu_gaps_.reset();
   if (current_ && current_->format) {
+    // Ids, sizes and types are checked here; the CRC-64 of every packet (8 % of a core at three times the
+    // OS1-128's rate) is left to the decoders that read the log.
+    check_format_ = *current_->format;
+    check_format_.lidar_crc = check_format_.imu_crc = false;
     lidar_gaps_.emplace(*current_->format);
     const int per_packet = std::max(1, current_->format->imu_measurements_per_packet);
     imu_gaps_.emplace(current_->format->imu_has_header() ? kImuPeriodNs * per_packet : kImuPeriodNs);
@@ -128,14 +140,15 @@ void Receiver::handle_ouster(Socket which, const ReceivedDatagram& d) {
   if (current_ && current_->format && current_->info) {
     const auto& format = *current_->format;
     if (lidar) {
-      valid = ouster::validate_lidar_packet(format, *current_->info, d.data, d.size) == ouster::Reject::ok;
+      valid = ouster::validate_lidar_packet(check_format_, *current_->info, d.data, d.size) == ouster::Reject::ok;
       if (valid) health.gaps.fetch_add(lidar_gaps_->add(d.data), std::memory_order_relaxed);
     } else {
-      valid = ouster::validate_imu_packet(format, *current_->info, d.data, d.size) == ouster::Reject::ok;
+      valid = ouster::validate_imu_packet(check_format_, *current_->info, d.data, d.size) == ouster::Reject::ok;
       if (valid) {
-        std::vector<ouster::ImuSample> samples;
-        ouster::parse_imu_samples(format, d.data, samples);
-        if (!samples.empty()) health.gaps.fetch_add(imu_gaps_->add(samples.front().timestamp), std::memory_order_relaxed);
+        imu_samples_.clear();
+        ouster::parse_imu_samples(format, d.data, imu_samples_);
+        if (!imu_samples_.empty())
+          health.gaps.fetch_add(imu_gaps_->add(imu_samples_.front().timestamp), std::memory_order_relaxed);
       }
     }
     if (!valid) health.rejected.fetch_add(1, std::memory_order_relaxed);

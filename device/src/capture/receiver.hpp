@@ -14,6 +14,7 @@
 #include "capture/publisher.hpp"
 #include "capture/streams.hpp"
 #include "capture/udp_receiver.hpp"
+#include "ouster/imu_packet.hpp"
 
 namespace hisc::capture {
 
@@ -29,12 +30,12 @@ class Receiver {
   Receiver(const Receiver&) = delete;
   Receiver& operator=(const Receiver&) = delete;
 
-  void run();   // until stop(); throws hisc::Error on a socket failure
+  void run();   // until stop(), then reads what is left; throws hisc::Error on a socket failure
   void stop();  // from any thread
 
  private:
   enum Socket { kLidar = 0, kImu = 1, kMocap = 2 };
-  void drain(Socket which);
+  bool drain(Socket which);  // true when it read anything
   void handle_ouster(Socket which, const ReceivedDatagram& d);
   void handle_mocap(const ReceivedDatagram& d);
   void emit(int stream, const char* channel, int64_t real_ns, SharedBytes data);
@@ -54,6 +55,8 @@ class Receiver {
   BatchReceiver batch_;
   MocapAttributor attributor_;
   MetadataPtr current_;
+  ouster::PacketFormat check_format_;  // current_'s format without the CRC check
+  std::vector<ouster::ImuSample> imu_samples_;
   uint64_t metadata_version_ = 0, generation_ = 0;
   std::optional<LidarGaps> lidar_gaps_;
   std::optional<TimestampGaps> imu_gaps_;

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <algorithm>
 #include <cstring>
 
 #include "io/error.hpp"
@@ -92,6 +93,7 @@ int BatchReceiver::receive(const UdpSocket& socket) {
     fail(socket.port, "receive failed");
   }
   const ClockOffset offset = sample_clock_offset();
+  kernel_drops_ = 0;
   const int64_t read_real = real_now_ns();
   for (int i = 0; i < n; ++i) {
     msghdr& h = headers_[size_t(i)].msg_hdr;
@@ -108,7 +110,9 @@ int BatchReceiver::receive(const UdpSocket& socket) {
         std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
         d.host_real_ns = int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
       } else if (c->cmsg_type == SO_RXQ_OVFL) {
-        std::memcpy(&kernel_drops_, CMSG_DATA(c), sizeof kernel_drops_);
+        uint32_t drops;
+        std::memcpy(&drops, CMSG_DATA(c), sizeof drops);
+        kernel_drops_ = std::max(kernel_drops_, drops);
       }
     }
     d.host_mono_ns = realtime_to_mono(d.host_real_ns, offset);

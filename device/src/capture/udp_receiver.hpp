@@ -43,7 +43,8 @@ class BatchReceiver {
   // its kernel receive time (or the read time when the kernel gave none). Throws hisc::Error on a socket error.
   int receive(const UdpSocket& socket);
   const ReceivedDatagram& datagram(int i) const { return received_[size_t(i)]; }
-  // The socket's cumulative kernel drop count, as last reported (SO_RXQ_OVFL).
+  // The socket's cumulative kernel drop count as the last batch reported it (SO_RXQ_OVFL); 0 when it did not
+  // (the kernel attaches it only once it has dropped something).
   uint32_t kernel_drops() const { return kernel_drops_; }
 
  private:

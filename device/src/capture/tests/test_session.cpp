@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
 #include <atomic>
+#include <csignal>
 #include <filesystem>
 #include <hiscmsg/sensor_metadata_t.hpp>
 #include <thread>
@@ -202,6 +205,39 @@ TEST(Writer, FullQueueDropsInsteadOfWaiting) {
   for (int i = 0; i < 1000; ++i) full += w.push(packet(0, 600, 1)) == Push::full;
   EXPECT_GT(full, 0);
   w.stop("request");
+}
+
+TEST(Writer, AFailedWriteStopsTheSessionAndKeepsWhatWasSynced) {
+  const std::string out = test::scratch("efbig");
+  WriterConfig c = writer_config(out);
+  c.flush_ns = 1;  // a sync after every batch
+  LogWriter w(c, [] { return std::vector<StreamTotals>(2); });
+  ASSERT_EQ(w.start(nullptr), "");
+  const std::string dir = w.status().session_dir;
+  // Files of this process may not grow past 300 kB: writes beyond fail (EFBIG), as they would on a full disk.
+  rlimit old{};
+  getrlimit(RLIMIT_FSIZE, &old);
+  signal(SIGXFSZ, SIG_IGN);
+  rlimit small = old;
+  small.rlim_cur = 300000;
+  setrlimit(RLIMIT_FSIZE, &small);
+  for (int i = 0; i < 400 && w.recording(); ++i) {
+    w.push(packet(0, 2000, uint8_t(i)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  // The stop is over once the status names its reason (the manifest is written before).
+  for (int i = 0; i < 200 && w.status().stop_reason.empty(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  setrlimit(RLIMIT_FSIZE, &old);
+  ASSERT_FALSE(w.recording());
+  EXPECT_EQ(w.status().stop_reason, "write_error");
+  const Json m = Json::parse(test::read_text(dir + "/manifest.json"));
+  EXPECT_EQ(m["stop_reason"], "write_error");
+  const auto events = read_all(dir + "/capture-0000.lcm");  // whole events only, no damaged tail
+  EXPECT_GT(events.size(), 50u);
+  EXPECT_EQ(m["files"][0]["events"], int64_t(events.size()));
+  EXPECT_EQ(m["files"][0]["bytes"], int64_t(fs::file_size(dir + "/capture-0000.lcm")));
+  for (size_t i = 0; i < events.size(); ++i) EXPECT_EQ(events[i].data, Bytes(2000, uint8_t(i)));
 }
 
 }  // namespace
