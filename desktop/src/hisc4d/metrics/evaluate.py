@@ -115,8 +115,8 @@ def _person_metrics(body: BodyModel, r: PersonResult, scene, points, grid, truth
             gp, gtr, gb = truth.smpl_at(r.role, r.lidar_time_s[idx])
             gv, gj = _pose(body, gp, gb, gtr)
             rot, tr = sim_to_w[:3, :3], sim_to_w[:3, 3]
-            err_j.append(np.linalg.norm(j - (gj @ rot.T + tr), axis=-1).mean(axis=1))
-            err_v.append(np.linalg.norm(v - (gv @ rot.T + tr), axis=-1).mean(axis=1))
+            err_j.append(mpjpe(j, gj @ rot.T + tr) * len(idx))
+            err_v.append(per_vertex_error(v, gv @ rot.T + tr) * len(idx))
     fv = np.concatenate(foot_v)
     nl = len(left)
     local_left, local_right = np.arange(nl), np.arange(nl, len(feet))
@@ -132,8 +132,8 @@ def _person_metrics(body: BodyModel, r: PersonResult, scene, points, grid, truth
     if v2p:
         out["cd_v2p_m"] = float(np.mean(v2p))
     if truth is not None:
-        out["mpjpe_m"] = float(np.mean(np.concatenate(err_j)))
-        out["per_vertex_m"] = float(np.mean(np.concatenate(err_v)))
+        out["mpjpe_m"] = float(np.sum(err_j) / len(keep))  # chunk means weighted by their frames
+        out["per_vertex_m"] = float(np.sum(err_v) / len(keep))
     return out
 
 

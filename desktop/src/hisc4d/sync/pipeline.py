@@ -4,7 +4,7 @@ and both performers resampled at the LiDAR frame times; cached in OUT as sync.js
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
