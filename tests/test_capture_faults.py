@@ -11,7 +11,6 @@ import shutil
 import subprocess
 import time
 from collections import Counter
-from pathlib import Path
 
 import pytest
 from capture_harness import (
@@ -20,8 +19,10 @@ from capture_harness import (
     ReplayProcess,
     SimCapture,
     bvh_datagrams,
+    bvh_streams,
     digest,
     make_sim_capture,
+    pcap_streams,
     read_session,
     replay,
     rig_performers,
@@ -30,7 +31,9 @@ from capture_harness import (
 )
 from ouster_http_emulator import OusterEmulator
 
+from hisc4d.io.lcmlog import LcmLogReader
 from hisc4d.io.pcap import PcapReader
+from hisc4d.msgs import raw_packet_t
 from hisc4d.paths import COMMON_DIR
 
 
@@ -50,10 +53,7 @@ def real_packets(sim) -> dict[str, list[bytes]]:
                 out[key].append(d.payload)
             if len(out["lidar"]) >= 64 and len(out["imu"]) >= 8:
                 break
-    if not out["imu"]:
-        from capture_harness import log_source_streams  # noqa: F401 (the pcap of the simulator holds no IMU)
-        from hisc4d.io.lcmlog import LcmLogReader
-        from hisc4d.msgs import raw_packet_t
+    if not out["imu"]:  # the simulator's pcap holds the lidar only; its log has the IMU too
         with LcmLogReader(sim.log) as log:
             for e in log:
                 if e.channel == "OUSTER_IMU":
@@ -89,7 +89,6 @@ def test_kill_9_keeps_everything_up_to_a_second_before(tmp_path, sim):
     [session] = daemon.sessions()
     logged = read_session(session)
     # What was sent before the kill, in sending order, is a prefix of each stream; nothing else is there.
-    from capture_harness import bvh_streams, pcap_streams
     sources = {**pcap_streams(sim.pcap), **bvh_streams(sim)}
     for name, digests in logged.streams.items():
         assert digests == sources[name][:len(digests)], f"{name}: the log is not what was sent, in order"

@@ -7,24 +7,23 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import threading
+import time
 from collections import Counter
 
-import lcm
 import pytest
 from capture_harness import (
     CaptureDaemon,
     SimCapture,
     bvh_streams,
-    free_port,
+    digest,
     log_source_streams,
     make_sim_capture,
     pcap_streams,
     read_session,
     replay,
-    wait_until,
 )
 
+from hisc4d.io.lcmlog import LcmLogReader
 from hisc4d.msgs import mocap_datagram_t, raw_packet_t, sensor_metadata_t
 
 
@@ -33,9 +32,17 @@ def sim(tmp_path_factory) -> SimCapture:
     return make_sim_capture(tmp_path_factory.getbasetemp().parent)
 
 
-def logged_everything(daemon: CaptureDaemon, expected: dict[str, int]):
-    counts = {s["name"]: s["count"] for s in daemon.status()["streams"]}
-    return all(counts.get(name, 0) >= n for name, n in expected.items())
+def wait_for_counts(daemon: CaptureDaemon, expected: dict[str, int], settle_s: float = 3.0) -> None:
+    """Until the daemon has received what was sent, or its counts stop moving (then the comparison says what is
+    missing)."""
+    last, since = None, time.monotonic()
+    while time.monotonic() - since < settle_s:
+        counts = {s["name"]: s["count"] for s in daemon.status()["streams"]}
+        if all(counts.get(name, 0) >= n for name, n in expected.items()):
+            return
+        if counts != last:
+            last, since = counts, time.monotonic()
+        time.sleep(0.1)
 
 
 def record(tmp_path, sim: SimCapture, *replay_args: str, expected: dict[str, list[bytes]]):
@@ -44,20 +51,21 @@ def record(tmp_path, sim: SimCapture, *replay_args: str, expected: dict[str, lis
     daemon = CaptureDaemon(tmp_path, metadata=sim.metadata).start()
     try:
         sent = replay(daemon, *replay_args)
-        counts = {name: len(v) for name, v in expected.items()}
-        wait_until(lambda: logged_everything(daemon, counts), 20, f"the daemon to count {counts}")
+        wait_for_counts(daemon, {name: len(v) for name, v in expected.items()})
     finally:
         assert daemon.stop() == 0, daemon.stderr
     [session] = daemon.sessions()
     return sent, read_session(session)
 
 
-def assert_same_datagrams(logged: dict[str, list[bytes]], expected: dict[str, list[bytes]]):
+def assert_same_datagrams(session, expected: dict[str, list[bytes]]):
+    drops = {name: s["drops"] for name, s in session.manifest["streams"].items()}
     for name, digests in expected.items():
-        got = Counter(logged.get(name, []))
+        got = Counter(session.streams.get(name, []))
         want = Counter(digests)
         assert got == want, (f"{name}: {sum((want - got).values())} datagrams missing, "
-                             f"{sum((got - want).values())} not sent, of {len(digests)}")
+                             f"{sum((got - want).values())} not sent, of {len(digests)}; drops the daemon "
+                             f"counted: {drops}")
 
 
 def assert_well_formed(session, sim: SimCapture):
@@ -81,10 +89,10 @@ def assert_well_formed(session, sim: SimCapture):
 def test_pcap_and_bvh_replay_is_logged_byte_for_byte(tmp_path, sim):
     expected = {**pcap_streams(sim.pcap), **bvh_streams(sim)}
     sent, session = record(tmp_path, sim, "--pcap", str(sim.pcap), "--bvh", f"wearer={sim.bvh('wearer')}",
-                           "--bvh", f"second={sim.bvh('second')}", "--speed", "2", expected=expected)
+                           "--bvh", f"second={sim.bvh('second')}", "--speed", "1", expected=expected)
     assert sent["sent"]["lidar"] == len(expected["ouster_lidar"])
     assert sent["sent"]["mocap"] == len(expected["mocap/wearer"]) + len(expected["mocap/second"])
-    assert_same_datagrams(session.streams, expected)
+    assert_same_datagrams(session, expected)
     assert_well_formed(session, sim)
     indices = {name: i for i, name, _ in session.mocap_fields}
     assert indices == {"wearer": 0, "second": 1}
@@ -95,42 +103,32 @@ def test_pcap_and_bvh_replay_is_logged_byte_for_byte(tmp_path, sim):
 def test_log_replay_is_logged_byte_for_byte(tmp_path, sim):
     expected = log_source_streams(sim.log)
     assert set(expected) == {"ouster_lidar", "ouster_imu", "mocap/wearer", "mocap/second"}
-    sent, session = record(tmp_path, sim, "--log", str(sim.log), "--speed", "2", expected=expected)
+    sent, session = record(tmp_path, sim, "--log", str(sim.log), "--speed", "1", expected=expected)
     assert sum(sent["sent"].values()) == sum(len(v) for v in expected.values())
-    assert_same_datagrams(session.streams, expected)
+    assert_same_datagrams(session, expected)
     assert_well_formed(session, sim)
 
 
 def play_in_lcm_logplayer(log_path, tmp_path):
-    """lcm-logplayer publishes the log's metadata, IMU and PN Studio messages on an LCM URL of this test alone; a
-    Python subscriber gets every one of them, decoded, in order (the lidar is read through but not played: a
-    loopback multicast burst of 30 MB/s would drop in the subscriber, not in the log)."""
+    """lcm-logplayer plays the whole log (100 x faster) into LCM's file provider, which logs every message it is
+    given: the same channels and bytes, in order, as the desktop reads from the daemon's log. (A multicast
+    subscriber in Python drops messages on a loaded machine, the file provider loses none.)"""
     player = shutil.which("lcm-logplayer")
     if player is None:
         pytest.skip("lcm-logplayer is not installed (Debian liblcm-bin)")
-    channels = "OUSTER_METADATA|OUSTER_IMU|MOCAP"
-    from hisc4d.io.lcmlog import LcmLogReader
-    with LcmLogReader(log_path) as log:
-        want = [(e.channel, e.data) for e in log if e.channel in channels.split("|")]
-    url = f"udpm://239.255.76.67:{free_port()}?ttl=0"
-    lc = lcm.LCM(url)
-    got = []
-    lc.subscribe(f"({channels})", lambda channel, data: got.append((channel, data)))
-    done = threading.Event()
-
-    def handle():
-        while not done.is_set():
-            lc.handle_timeout(100)
-
-    t = threading.Thread(target=handle, daemon=True)
-    t.start()
-    run = subprocess.run([player, "-s", "5", "-e", f"^({channels})$", "-l", url, str(log_path)],
+    played = tmp_path / "played.lcm"
+    run = subprocess.run([player, "-s", "100", "-l", f"file://{played}?mode=w", str(log_path)],
                          capture_output=True, text=True, timeout=300)
-    wait_until(lambda: len(got) >= len(want), 10, f"{len(want)} messages from lcm-logplayer (got {len(got)})")
-    done.set()
-    t.join()
     assert run.returncode == 0, run.stderr
-    assert got == want
-    decoders = {"OUSTER_METADATA": sensor_metadata_t, "OUSTER_IMU": raw_packet_t, "MOCAP": mocap_datagram_t}
-    for channel, data in got:
-        decoders[channel].decode(data)
+    with LcmLogReader(log_path) as log:
+        want = [(e.channel, digest(e.data)) for e in log]
+    with LcmLogReader(played) as log:
+        got = [(e.channel, digest(e.data)) for e in log]
+        assert log.damage is None, log.damage
+    assert len(got) == len(want) and got == want
+    decoders = {"OUSTER_METADATA": sensor_metadata_t, "OUSTER_IMU": raw_packet_t, "OUSTER_LIDAR": raw_packet_t,
+                "MOCAP": mocap_datagram_t}
+    with LcmLogReader(played) as log:
+        for e in log:
+            if e.channel in decoders:
+                decoders[e.channel].decode(e.data)
