@@ -14,6 +14,7 @@ namespace hisc::capture {
 
 namespace {
 
+constexpr int64_t kTightOffsetNs = 10000;  // a reading of the clocks' offset good to 10 us
 constexpr size_t kControlBytes = CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(uint32_t)) + 64;
 
 [[noreturn]] void fail(int port, const std::string& what) {
@@ -92,7 +93,19 @@ int BatchReceiver::receive(const UdpSocket& socket) {
     if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return 0;
     fail(socket.port, "receive failed");
   }
-  const ClockOffset offset = sample_clock_offset();
+  // The tightest of three readings of the clocks' offset; a reading stretched by preemption (a loaded machine)
+  // is not taken when a tight one is known: the offset itself only drifts by NTP's slew, microseconds a second.
+  ClockOffset fresh = sample_clock_offset();
+  for (int i = 0; i < 2; ++i) {
+    const ClockOffset again = sample_clock_offset();
+    if (again.uncertainty_ns < fresh.uncertainty_ns) fresh = again;
+  }
+  if (!have_offset_ || fresh.uncertainty_ns <= kTightOffsetNs || fresh.uncertainty_ns <= offset_.uncertainty_ns) {
+    offset_ = fresh;
+    have_offset_ = true;
+  }
+  const ClockOffset offset = offset_;
+  int64_t& last_mono = last_mono_ns_[socket.fd];
   kernel_drops_ = 0;
   const int64_t read_real = real_now_ns();
   for (int i = 0; i < n; ++i) {
@@ -115,7 +128,9 @@ int BatchReceiver::receive(const UdpSocket& socket) {
         kernel_drops_ = std::max(kernel_drops_, drops);
       }
     }
-    d.host_mono_ns = realtime_to_mono(d.host_real_ns, offset);
+    // Arrival order is kept on the monotonic clock even if the offset moved by its read noise between batches.
+    d.host_mono_ns = std::max(realtime_to_mono(d.host_real_ns, offset), last_mono);
+    last_mono = d.host_mono_ns;
   }
   return n;
 }

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "capture/clock.hpp"
@@ -56,6 +57,9 @@ class BatchReceiver {
   std::vector<sockaddr_in> addresses_;
   std::vector<ReceivedDatagram> received_;
   uint32_t kernel_drops_ = 0;
+  ClockOffset offset_;
+  bool have_offset_ = false;
+  std::unordered_map<int, int64_t> last_mono_ns_;  // per socket
 };
 
 }  // namespace hisc::capture
