@@ -20,17 +20,21 @@ void VoxelMap::refit(Voxel& v) const {
 }
 
 void VoxelMap::insert(const Points& world_points, int64_t scan_index) {
+  if (first_scan_ < 0) first_scan_ = scan_index;
   std::vector<Voxel*> touched;
   for (const Vec3& p : world_points) {
     auto [it, fresh] = voxels_.try_emplace(key(p));
     Voxel& v = it->second;
-    if (fresh) v.anchor = p;
+    if (fresh) {
+      v.anchor = p;
+      v.first_seen = scan_index;
+    }
+    v.last_seen = scan_index;
     if (v.count >= options_.max_points_per_voxel) continue;
     const Vec3 d = p - v.anchor;
     v.sum += d;
     v.sum_outer += d * d.transpose();
-    if (v.last_seen != scan_index || fresh) touched.push_back(&v);
-    v.last_seen = scan_index;
+    if (touched.empty() || touched.back() != &v) touched.push_back(&v);
     ++v.count;
   }
   for (Voxel* v : touched) refit(*v);
@@ -69,7 +73,7 @@ const Plane* VoxelMap::plane_near(const Vec3& p, double max_distance) const {
   double best_distance = max_distance;
   auto consider = [&](const VoxelKey& key) {
     const auto it = voxels_.find(key);
-    if (it == voxels_.end() || !it->second.planar) return;
+    if (it == voxels_.end() || !usable(it->second)) return;
     const Plane& plane = it->second.plane;
     const Vec3 d = p - plane.centroid;
     if (d.squaredNorm() > reach2) return;

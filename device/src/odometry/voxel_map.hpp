@@ -26,7 +26,8 @@ struct Voxel {
   Vec3 sum = Vec3::Zero();
   Mat3 sum_outer = Mat3::Zero();
   int count = 0;
-  int64_t last_seen = 0;  // scan index of the last insertion
+  int64_t first_seen = 0;  // scan index of the first insertion
+  int64_t last_seen = 0;   // scan index of the last insertion
   bool planar = false;
   Plane plane;
 };
@@ -38,6 +39,10 @@ struct VoxelMapOptions {
   size_t max_voxels = 200'000;   // past this the voxels seen longest ago are dropped
   int min_points_for_plane = 6;
   double max_plane_thickness = 0.12;  // sqrt(smallest / middle eigenvalue) of a plane
+  // A voxel is matched only once it has been seen over this many scans: a person walking beside the wearer
+  // leaves a trail of voxels each seen briefly, static structure stays in view (voxels of the first scan count
+  // at once).
+  int maturity_scans = 20;
 };
 
 class VoxelMap {
@@ -59,9 +64,13 @@ class VoxelMap {
 
  private:
   void refit(Voxel& v) const;
+  bool usable(const Voxel& v) const {
+    return v.planar && (v.last_seen - v.first_seen >= options_.maturity_scans || v.first_seen == first_scan_);
+  }
 
   VoxelMapOptions options_;
   std::unordered_map<VoxelKey, Voxel, VoxelKeyHash> voxels_;
+  int64_t first_scan_ = -1;
 };
 
 }  // namespace hisc::odometry

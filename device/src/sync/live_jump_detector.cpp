@@ -29,11 +29,20 @@ JumpEvent LiveJumpDetector::fit(double landing_t) const {
     }
     low = std::min(low, s.h);
   }
-  // Flight samples around the highest one: the contiguous run above the fraction of the apex.
+  // Flight samples: the contiguous run above the fraction of the apex around the highest sample (a hop just
+  // before this one stays out).
   const double cut = standing_ + options_.fit_fraction * (peak_h - standing_);
-  std::vector<Sample> flight;
-  for (const auto& s : samples_)
-    if (s.t >= rise_t_ - options_.max_duration_s && s.t <= landing_t && s.h >= cut) flight.push_back(s);
+  std::vector<Sample> window;
+  size_t top = 0;
+  for (const auto& s : samples_) {
+    if (s.t < rise_t_ - options_.max_duration_s || s.t > landing_t) continue;
+    if (s.t == peak_t) top = window.size();
+    window.push_back(s);
+  }
+  size_t first = top, last = top;
+  while (first > 0 && window[first - 1].h >= cut) --first;
+  while (last + 1 < window.size() && window[last + 1].h >= cut) ++last;
+  const std::vector<Sample> flight(window.begin() + long(first), window.begin() + long(last) + 1);
   double apex_t = peak_t, apex_h = peak_h;
   if (flight.size() >= 3) {
     Eigen::MatrixXd x(flight.size(), 3);
@@ -90,11 +99,20 @@ std::optional<JumpEvent> LiveJumpDetector::add(int64_t time_ns, double height_m)
   in_jump_ = false;
   JumpEvent e = fit(t);
   const double apex_t = double(e.peak_time_ns - *origin_ns_) * 1e-9;
+  // Hops in quick succession are one sync jump whose apex is the highest: a lower hop of the group is not
+  // reported, a higher one is reported again (it replaces the earlier event of its kind).
+  const bool same_group = group_end_t_ && rise_t_ - *group_end_t_ < options_.group_gap_s;
+  group_end_t_ = t;
+  if (!same_group) group_standing_ = standing_;
+  const double above_group = standing_ + e.peak_height_m - group_standing_;
+  if (same_group && above_group <= group_peak_m_) return std::nullopt;
+  group_peak_m_ = above_group;
+  e.peak_height_m = above_group;  // above the standing level before the first hop
   if (start_peak_t_ && apex_t - *start_peak_t_ >= options_.end_after_s) {
     e.kind = JumpKind::end;
   } else {
     e.kind = JumpKind::start;
-    start_peak_t_ = apex_t;
+    if (!same_group || !start_peak_t_) start_peak_t_ = apex_t;
   }
   ++jumps_;
   return e;

@@ -21,6 +21,7 @@ struct JumpDetectorOptions {
   double standing_lag_s = 0.4;      // ... ending this long before the sample (a jump's crouch stays out of it)
   double fit_fraction = 0.5;        // flight samples: higher than this fraction of the apex above standing
   double end_after_s = 10.0;        // a jump this long after the start jump is an end jump
+  double group_gap_s = 1.0;         // a takeoff this soon after the last landing: the same sync jump (hops)
 };
 
 enum class JumpKind : int8_t { start = hiscmsg::sync_event_t::KIND_START, end = hiscmsg::sync_event_t::KIND_END };
@@ -55,6 +56,9 @@ class LiveJumpDetector {
   bool in_jump_ = false;
   double standing_ = 0.0, rise_t_ = 0.0;
   std::optional<double> start_peak_t_;
+  std::optional<double> group_end_t_;   // landing of the last hop
+  double group_standing_ = 0.0;         // standing level before the group's first hop
+  double group_peak_m_ = 0.0;           // the group's highest apex so far, above group_standing_
   int jumps_ = 0;
 };
 

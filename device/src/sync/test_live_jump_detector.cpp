@@ -103,3 +103,15 @@ TEST(LiveJumpDetector, EventsBecomeSyncMessages) {
   EXPECT_EQ(m.host_mono_ns, 99);
   EXPECT_DOUBLE_EQ(m.fit_stderr_ns, 4e6);
 }
+
+TEST(LiveJumpDetector, HopsInQuickSuccessionAreOneJumpAtTheHighestHop) {
+  // Three hops 0.75 s apart, the last the highest, each landing in a deep crouch: one start jump at 4.54 s.
+  auto height = [](double t) {
+    return 1.7 + jump(t, 3.07, 0.18) + jump(t, 3.82, 0.21) + jump(t, 4.54, 0.23) - (t > 3.2 && t < 4.4 ? 0.1 : 0.0);
+  };
+  const auto events = detect({20.0, 0.005, height}, 8.0);
+  ASSERT_FALSE(events.empty());
+  for (const auto& e : events) EXPECT_EQ(e.kind, JumpKind::start);
+  EXPECT_NEAR(seconds(events.back().peak_time_ns), 4.54, 0.05);
+  EXPECT_NEAR(events.back().peak_height_m, 0.23, 0.03);
+}
