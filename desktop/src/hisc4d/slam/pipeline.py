@@ -41,7 +41,7 @@ class SlamParams:
     loops: LoopParams = field(default_factory=LoopParams)
     map: MapParams = field(default_factory=MapParams)
     mesh: bool = True
-    refine_edges: bool = True  # ICP-refined keyframe-to-keyframe edges (else the odometry's relative poses)
+    refine_edges: bool = False  # ICP-refined keyframe edges: off, they made the trajectory worse in a test
 
 
 @dataclass
