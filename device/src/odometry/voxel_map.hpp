@@ -39,10 +39,10 @@ struct VoxelMapOptions {
   size_t max_voxels = 200'000;   // past this the voxels seen longest ago are dropped
   int min_points_for_plane = 6;
   double max_plane_thickness = 0.12;  // sqrt(smallest / middle eigenvalue) of a plane
-  // A voxel is matched only once it has been seen over this many scans: a person walking beside the wearer
-  // leaves a trail of voxels each seen briefly, static structure stays in view (voxels of the first scan count
-  // at once).
-  int maturity_scans = 20;
+  // A voxel is matched only once it has been seen over this many scans (voxels of the first scan count at
+  // once): against a person walking beside the wearer, who leaves a trail of voxels each seen briefly. Off:
+  // at 20 scans the gym sequence lost too many planes (ATE 17.6 % against 8.5 %, docs/odometry.md).
+  int maturity_scans = 0;
 };
 
 class VoxelMap {
