@@ -19,6 +19,11 @@ function fmtDuration(s) {
   const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), r = s % 60;
   return (h ? `${h}:${String(m).padStart(2, "0")}` : `${m}`) + `:${String(r).padStart(2, "0")}`;
 }
+function fmtRemaining(s) {
+  if (s == null || !isFinite(s) || s < 0) return "–";
+  const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60);
+  return h ? `${h} h ${String(m).padStart(2, "0")} min` : `${m} min`;
+}
 function text(el, value) { if (el.textContent !== value) el.textContent = value; }
 
 function syncTable(status) {
@@ -27,13 +32,15 @@ function syncTable(status) {
     const kind = (e.kind === 1 || e.kind === "end") ? "end" : "start";
     (seen[e.stream] = seen[e.stream] || {})[kind] = e;
   }
-  const rows = ["lidar", ...(status.streams || []).filter((s) => s.name.startsWith("mocap/")).map((s) => s.name.slice(6))];
+  const performers = (status.streams || []).filter((s) => s.name.startsWith("mocap/") && s.name !== "mocap/other");
+  const rows = ["lidar", ...performers.map((s) => s.name.slice(6))];
   const cell = (e) => e ? `<td class="seen">seen ✓</td>` : `<td class="unseen">–</td>`;
   return rows.map((r) => `<tr><td>${r === "lidar" ? "LiDAR" : r}</td>${cell((seen[r] || {}).start)}${cell((seen[r] || {}).end)}</tr>`).join("");
 }
 
 function streamTable(status) {
-  return (status.streams || []).map((s) => {
+  // The catch-all for unknown avatars only matters once something arrives on it.
+  return (status.streams || []).filter((s) => s.name !== "mocap/other" || s.count > 0).map((s) => {
     const name = s.name.replace("ouster_", "Ouster ").replace("mocap/", "suit: ");
     const cls = s.alive ? "alive" : "dead";
     return `<tr><td class="${cls}">${s.alive ? "●" : "✕"} ${name}</td><td class="num">${(s.rate_hz || 0).toFixed(0)}/s</td>` +
@@ -62,7 +69,7 @@ function showStatus(status) {
     toggle.classList.toggle("stop", !!status.recording);
   }
   text($("free"), fmtBytes(status.free_bytes));
-  text($("remaining"), fmtDuration(status.remaining_s));
+  text($("remaining"), fmtRemaining(status.remaining_s));
   text($("logsize"), fmtBytes(status.log_bytes));
   text($("session"), status.session ? `session ${status.session}` : (status.stop_reason ? `stopped: ${status.stop_reason}` : ""));
   const streams = streamTable(status); if ($("stream-rows").innerHTML !== streams) $("stream-rows").innerHTML = streams;
