@@ -151,5 +151,5 @@ TEST(Odometry, SyncJumpOnTheLidarHeightIsDetectedWithin50msOfItsApex) {
   ASSERT_EQ(events.size(), 1u);
   EXPECT_EQ(events[0].kind, sync::JumpKind::start);
   EXPECT_NEAR(double(events[0].peak_time_ns - sensor.time_ns(apex)) * 1e-9, 0.0, 0.05);
-  EXPECT_NEAR(events[0].peak_height_m, height, 0.03);
+  EXPECT_NEAR(events[0].peak_height_m, height, 0.05);  // a free parabola through ~6 samples at 20 Hz
 }

@@ -28,9 +28,9 @@ TEST(VoxelMap, PruningBoundsTheMapOnALongWalk) {
     map.prune(Vec3(step, 0, 1.7));
     largest = std::max(largest, map.size());
   }
-  // 20 m behind (and nothing ahead yet) of a 4 m strip in 0.5 m voxels: 40 x 8, plus the boundary.
-  EXPECT_LE(largest, size_t(21 * 8));
-  EXPECT_GE(largest, size_t(19 * 8));
+  // 20 m behind (and nothing ahead yet) of a 4 m strip in 0.5 m voxels: 16 voxels a metre, plus the boundary.
+  EXPECT_LE(largest, size_t(21 * 16));
+  EXPECT_GE(largest, size_t(19 * 16));
   EXPECT_EQ(map.plane_near(Vec3(10, 0, 0.01), 0.5), nullptr);  // the start is gone
   const Plane* here = map.plane_near(Vec3(1995.2, 0.3, 0.02), 0.5);
   ASSERT_NE(here, nullptr);
@@ -46,7 +46,7 @@ TEST(VoxelMap, VoxelBudgetDropsTheOldestVoxels) {
   for (int step = 0; step < 50; ++step) {
     map.insert(floor_patch(step), step);
     map.prune(Vec3(step, 0, 0));
-    EXPECT_LE(map.size(), 100u + 8u);  // the budget, give or take the newest patch
+    EXPECT_LE(map.size(), 100u + 16u);  // the budget, give or take the newest patch (16 voxels)
   }
   EXPECT_NE(map.plane_near(Vec3(49.5, 0.1, 0.0), 0.5), nullptr);
   EXPECT_EQ(map.plane_near(Vec3(0.5, 0.1, 0.0), 0.5), nullptr);
