@@ -1,0 +1,126 @@
+"""First-person localisation (paper eqs. 3-7): the pelvis from the LiDAR and the head's rotation, t_hl from the
+start frames, the Procrustes yaw, the shape from the suit's skeleton, and `hisc4d localize` on a simulated capture
+with Baselines 1 and 2 evaluated by `hisc4d eval` against the simulator's truth."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from hisc4d.body.layer import BodyModel
+from hisc4d.capture import Trajectory, write_tum
+from hisc4d.cli.main import main
+from hisc4d.localize.first_person import head_to_lidar_at_start, pelvis_from_lidar, procrustes_yaw
+from hisc4d.localize.imu_pose import fit_betas_to_skeleton, rest_joints
+from hisc4d.metrics.evaluate import _Sim
+from hisc4d.metrics.results import load_person
+from hisc4d.sim.motion import pn_studio_template
+
+SIM_ARGS = ["--scene", "gym", "--duration", "20", "--seed", "0"]
+
+
+@pytest.fixture(scope="module")
+def sim_capture(request) -> Path:
+    """A 20 s simulated gym capture: $HISC4D_SIM_CAPTURE when it names one made with SIM_ARGS, else made once
+    into pytest's cache."""
+    given = os.environ.get("HISC4D_SIM_CAPTURE")
+    if given:
+        return Path(given)
+    out = Path(request.config.cache.mkdir("hisc4d_sim_gym20_s0"))
+    if not (out / "gt.npz").is_file():
+        assert main(["sim", *SIM_ARGS, "-o", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_pelvis_from_lidar_inverts_the_mount_on_a_turned_head():
+    rng = np.random.default_rng(0)
+    rots = Rotation.random(50, random_state=1).as_matrix()
+    head = rng.normal(0, 1, (50, 3))
+    pelvis = head + rng.normal(0, 0.3, (50, 3))
+    mount = np.array([0.0, 0.22, 0.03])
+    lidar = head + np.einsum("fab,b->fa", rots, mount)
+    assert np.allclose(head_to_lidar_at_start(lidar, head, rots), mount)
+    assert np.allclose(pelvis_from_lidar(lidar, rots, mount, pelvis - head), pelvis)
+
+
+def test_procrustes_yaw_finds_the_turn_of_a_noisy_trajectory():
+    rng = np.random.default_rng(2)
+    walk = np.cumsum(rng.normal(0, 0.3, (400, 3)), axis=0) + [0.0, 0.0, 0.9]
+    turned = walk @ Rotation.from_euler("z", 7.5, degrees=True).as_matrix().T + rng.normal(0, 0.02, walk.shape)
+    turned[:, 2] += 0.3  # a height offset must not enter a turn about gravity
+    assert np.degrees(procrustes_yaw(walk, turned)) == pytest.approx(7.5, abs=0.1)
+    assert procrustes_yaw(walk, walk) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_shape_is_recovered_from_the_suit_skeleton():
+    body = BodyModel.load(dtype=torch.float64)
+    betas = np.array([0.5, -1.5, 0.3, 0.0, 0.2, -0.4, 0.1, 0.0, 0.3, -0.2])
+    template = pn_studio_template(rest_joints(body, betas))
+    fitted, rms = fit_betas_to_skeleton(template, body)
+    assert rms < 0.002
+    bone = rest_joints(body, fitted) - rest_joints(body, betas)
+    assert np.abs(bone).max() < 0.01  # joints within 1 cm (betas that barely move joints are not identifiable)
+
+
+def gt_trajectory(capture: Path) -> Trajectory:
+    """The simulator's LiDAR poses at each frame's last column (tests only)."""
+    gt = np.load(capture / "gt.npz")
+    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
+    poses = gt["frame_world_T_lidar"]
+    return Trajectory(gt["frame_column_times_s"][:, -1] + t0, poses[:, :3, 3],
+                      Rotation.from_matrix(poses[:, :3, :3]).as_quat(), source="gt")
+
+
+def end_to_start_error(out: Path, capture: Path, method: str) -> float:
+    """|(F_end - F_start) - (F_end - F_start)_true|: the paper's GLE for a capture that need not end where it
+    starts (the simulated walks do not), feet as in hisc4d.metrics.gle."""
+    body = BodyModel.load(dtype=torch.float64)
+    reg = body.regions
+    feet = np.concatenate([reg.heel["left"], reg.toe["left"], reg.heel["right"], reg.toe["right"]])
+    r = load_person(out / "persons" / "wearer" / f"{method}.npz")
+    k = np.flatnonzero(r.valid)[[0, -1]]
+    truth = _Sim(capture)
+    calib = json.loads((out / "calib.json").read_text())
+    rot = (np.array(calib["world_T_lidar0"]) @ np.linalg.inv(truth.gt["frame_world_T_lidar"][0]))[:3, :3]
+    gp, gtr, gb = truth.smpl_at("wearer", r.lidar_time_s[k])
+    with torch.no_grad():
+        f = body(torch.as_tensor(r.poses[k]), torch.as_tensor(r.betas), torch.as_tensor(r.trans[k]))
+        g = body(torch.as_tensor(gp), torch.as_tensor(gb), torch.as_tensor(gtr))
+    d = f.vertices.numpy()[:, feet].mean(1)
+    dt = g.vertices.numpy()[:, feet].mean(1) @ rot.T
+    return float(np.linalg.norm((d[1] - d[0]) - (dt[1] - dt[0])))
+
+
+def test_hisc4d_localize_baselines_on_a_simulated_capture(sim_capture, tmp_path, capsys):
+    traj = tmp_path / "gt.tum"
+    write_tum(gt_trajectory(sim_capture), traj)
+    out = tmp_path / "out"
+    assert main(["sync", str(sim_capture), "-o", str(out), "--trajectory", str(traj), "--no-progress",
+                 "--no-plot"]) == 0
+    assert main(["localize", str(sim_capture), "-o", str(out)]) == 0
+    for name in ("persons/wearer/baseline1.npz", "persons/wearer/baseline2.npz", "localize.json",
+                 "localize_top.png"):
+        assert (out / name).is_file(), name
+    doc = json.loads((out / "localize.json").read_text())
+    assert doc["head_to_lidar_source"] == "start frames"
+    assert np.linalg.norm(np.array(doc["head_to_lidar_m"]) - [0.0, 0.22, 0.03]) < 0.03  # the simulated mount
+    capsys.readouterr()
+    assert main(["eval", str(out), "--gt", str(sim_capture), "--json", "--no-progress"]) == 0
+    m = json.loads(capsys.readouterr().out)["persons"]["wearer"]
+    b1, b2 = m["baseline1"], m["baseline2"]
+    assert {"gle_m", "mpjpe_m", "fse_m", "acc_mps2"} <= set(b2)
+    assert b2["mpjpe_m"] < 0.06 and b2["mpjpe_m"] < b1["mpjpe_m"] / 4
+    e1, e2 = end_to_start_error(out, sim_capture, "baseline1"), end_to_start_error(out, sim_capture, "baseline2")
+    assert e2 < 0.1 and e2 < e1 / 4
+
+
+def test_hisc4d_localize_without_sync_says_what_to_run(tmp_path, capsys):
+    assert main(["localize", str(tmp_path), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "hisc4d sync" in err and err.count("\n") == 1
