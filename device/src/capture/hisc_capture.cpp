@@ -117,20 +117,28 @@ int main(int argc, char** argv) {
   run->add_option("--rig", rig, "rig file (common/config/rig.json)")->required()->check(CLI::ExistingFile);
   run->add_option("--output", o.output, "output folder (capture.output_dir)");
   run->add_option("--metadata", o.metadata, "Ouster metadata file: do not ask the sensor");
-  run->add_option("--http-port", o.http_port, "HTTP API port, 0 for none (capture.http.port)");
+  run->add_option("--http-port", o.http_port, "HTTP API port, 0 for none (capture.http.port)")
+      ->check(CLI::Range(0, 65535));
   run->add_option("--control-socket", o.control_socket, "unix control socket, \"\" for none");
-  run->add_option("--lidar-port", o.lidar_port, "Ouster lidar UDP port");
-  run->add_option("--imu-port", o.imu_port, "Ouster IMU UDP port");
-  run->add_option("--pnstudio-port", o.pnstudio_port, "PN Studio UDP port");
+  run->add_option("--lidar-port", o.lidar_port, "Ouster lidar UDP port")
+      ->check(CLI::Range(1, 65535));
+  run->add_option("--imu-port", o.imu_port, "Ouster IMU UDP port")
+      ->check(CLI::Range(1, 65535));
+  run->add_option("--pnstudio-port", o.pnstudio_port, "PN Studio UDP port")
+      ->check(CLI::Range(1, 65535));
   run->add_option("--bind", o.bind, "address the UDP sockets bind (capture.bind_address)");
   run->add_option("--lcm-url", o.lcm_url, "LCM URL, \"\" to publish nothing");
   run->add_option("--button-device", o.button_device, "input device of the button, \"\" for none");
   run->add_option("--ouster-http", o.ouster_http, "base URL of the sensor's HTTP API (e.g. an emulator)");
   run->add_option("--static-dir", o.static_dir, "folder of the phone page");
-  run->add_option("--rotate-bytes", o.rotate_bytes, "rotate log files at this size");
-  run->add_option("--rotate-seconds", o.rotate_seconds, "rotate log files at this age");
-  run->add_option("--min-free-bytes", o.min_free_bytes, "stop recording below this free space");
-  run->add_option("--stream-timeout", o.stream_timeout_s, "seconds of silence before a stream is reported dead");
+  run->add_option("--rotate-bytes", o.rotate_bytes, "rotate log files at this size")
+      ->check(CLI::Range(int64_t(1) << 16, int64_t(1) << 50));
+  run->add_option("--rotate-seconds", o.rotate_seconds, "rotate log files at this age")
+      ->check(CLI::PositiveNumber);
+  run->add_option("--min-free-bytes", o.min_free_bytes, "stop recording below this free space")
+      ->check(CLI::NonNegativeNumber);
+  run->add_option("--stream-timeout", o.stream_timeout_s, "seconds of silence before a stream is reported dead")
+      ->check(CLI::PositiveNumber);
   run->add_flag("--no-configure", o.no_configure, "do not configure the sensor, only fetch its metadata");
   run->add_flag("--record", o.record, "start recording at once");
 
