@@ -28,11 +28,12 @@ from hisc4d.mocap.bvh import read_bvh
 from hisc4d.mocap.pns_datagram import encode_binary
 from hisc4d.msgs import mocap_datagram_t, raw_packet_t, sensor_metadata_t
 from hisc4d.paths import COMMON_DIR, REPO_ROOT
+from hisc4d.sim.cache import simulated_capture
 
 BIN_DIR = Path(os.environ.get("HISC_BIN_DIR") or REPO_ROOT / "build" / "bin")
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 TOKEN = "test-pairing-token"
-SIM_ARGS = ("--scene", "gym", "--duration", "15", "--seed", "0")  # the shortest capture the protocol allows
+SIM_CAPTURE = ("gym", 20.0, 0)  # scene, seconds, seed: the capture every test of the stack shares
 PERFORMERS = ("wearer", "second")
 
 
@@ -86,18 +87,13 @@ class SimCapture:
         return self.dir / f"{performer}.bvh"
 
 
-def make_sim_capture(cache_root: Path) -> SimCapture:
-    """`hisc4d sim` once per machine: kept beside pytest's temporary folders and reused while complete."""
-    out = cache_root / ("hisc4d-sim-" + "-".join(a.strip("-") for a in SIM_ARGS))
-    done = out / "complete"
-    if not done.is_file():
-        out.mkdir(parents=True, exist_ok=True)
-        run = subprocess.run([str(REPO_ROOT / ".venv" / "bin" / "hisc4d"), "sim", *SIM_ARGS, "-o", str(out),
-                              "--no-progress"], capture_output=True, text=True)
-        if run.returncode != 0:
-            pytest.fail(f"hisc4d sim failed: {run.stderr.strip()}")
-        done.write_text("")
-    return SimCapture(out)
+def make_sim_capture(root: Path | None = None) -> SimCapture:
+    """The simulated capture the cross-language tests share ($HISC4D_SIM_CAPTURE, else hisc4d.sim.cache: made once,
+    remade when the simulator changes)."""
+    given = os.environ.get("HISC4D_SIM_CAPTURE")
+    if given:
+        return SimCapture(Path(given))
+    return SimCapture(simulated_capture(*SIM_CAPTURE, root=root))
 
 
 def rig_performers() -> dict[str, int]:

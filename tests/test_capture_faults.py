@@ -38,8 +38,8 @@ from hisc4d.paths import COMMON_DIR
 
 
 @pytest.fixture(scope="session")
-def sim(tmp_path_factory) -> SimCapture:
-    return make_sim_capture(tmp_path_factory.getbasetemp().parent)
+def sim() -> SimCapture:
+    return make_sim_capture()
 
 
 @pytest.fixture(scope="session")

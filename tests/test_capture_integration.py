@@ -28,8 +28,8 @@ from hisc4d.msgs import mocap_datagram_t, raw_packet_t, sensor_metadata_t
 
 
 @pytest.fixture(scope="session")
-def sim(tmp_path_factory) -> SimCapture:
-    return make_sim_capture(tmp_path_factory.getbasetemp().parent)
+def sim() -> SimCapture:
+    return make_sim_capture()
 
 
 def wait_for_counts(daemon: CaptureDaemon, expected: dict[str, int], settle_s: float = 3.0) -> None:

@@ -15,10 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hisc4d.cli.main import main
 from hisc4d.mocap.bvh import forward_kinematics, read_bvh
 
-DURATION_S = 16.0
 TOLERANCE_S = 0.05
 
 
@@ -32,14 +30,9 @@ def tools(bin_dir) -> Path:
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory) -> Path:
+def capture(sim_gym20) -> Path:
     existing = os.environ.get("HISC_ODOMETRY_SIM")
-    if existing:
-        return Path(existing)
-    out = tmp_path_factory.mktemp("sim")
-    assert main(["sim", "--scene", "gym", "--duration", str(DURATION_S), "--seed", "3", "-o", str(out),
-                 "--no-progress"]) == 0
-    return out
+    return Path(existing) if existing else sim_gym20
 
 
 def jumps(tools: Path, samples: Path, *args: str) -> list[dict]:

@@ -25,8 +25,8 @@ from hisc4d.mocap.bvh import read_bvh
 
 
 @pytest.fixture(scope="session")
-def sim(tmp_path_factory) -> SimCapture:
-    return make_sim_capture(tmp_path_factory.getbasetemp().parent)
+def sim() -> SimCapture:
+    return make_sim_capture()
 
 
 SO_RCVBUFFORCE = 33  # Linux, not exported by Python's socket module

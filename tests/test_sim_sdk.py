@@ -9,7 +9,6 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from hisc4d.cli.main import main as hisc4d_main
 from hisc4d.io.lcmlog import LcmLogReader
 from hisc4d.io.ouster.frames import LidarFrame
 from hisc4d.io.ouster.metadata import load_metadata
@@ -24,11 +23,8 @@ DURATION_S = 20.0  # a short gym capture that holds the whole protocol
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim_sdk")
-    assert hisc4d_main(["sim", "--scene", "gym", "--duration", str(DURATION_S), "--seed", "0", "-o", str(out),
-                        "--no-progress"]) == 0
-    return out
+def capture(sim_gym20):
+    return sim_gym20
 
 
 def sdk_frames(info, packets: Iterator, counts: dict) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -25,3 +26,15 @@ def ouster_dir(shared_data) -> Path:
 @pytest.fixture(scope="session")
 def common_dir() -> Path:
     return COMMON_DIR
+
+
+@pytest.fixture(scope="session")
+def sim_gym20() -> Path:
+    """The 20 s simulated gym capture (seed 0) the tests share: $HISC4D_SIM_CAPTURE when set, else made once into
+    the simulation cache and remade only when the simulator's code changes (hisc4d.sim.cache)."""
+    given = os.environ.get("HISC4D_SIM_CAPTURE")
+    if given:
+        return Path(given)
+    from hisc4d.sim.cache import simulated_capture
+
+    return simulated_capture("gym", 20.0, 0)

@@ -4,7 +4,6 @@ its ground truth, R_WI, and every override of the config."""
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,19 +24,11 @@ from hisc4d.cli.main import main
 from hisc4d.errors import HiscError
 from hisc4d.mocap.bvh import forward_kinematics
 
-SIM_ARGS = ["--scene", "gym", "--duration", "20", "--seed", "0"]
 
 
 @pytest.fixture(scope="module")
-def sim_capture(request) -> Path:
-    """As in test_sync: $HISC4D_SIM_CAPTURE, else a 20 s gym capture made once into pytest's cache."""
-    given = os.environ.get("HISC4D_SIM_CAPTURE")
-    if given:
-        return Path(given)
-    out = Path(request.config.cache.mkdir("hisc4d_sim_gym20_s0"))
-    if not (out / "gt.npz").is_file():
-        assert main(["sim", *SIM_ARGS, "-o", str(out), "--no-progress"]) == 0
-    return out
+def sim_capture(sim_gym20) -> Path:
+    return sim_gym20
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,6 @@ import pytest
 import torch
 
 from hisc4d.body.layer import BodyModel
-from hisc4d.cli.main import main
 from hisc4d.io.lcmlog import LcmLogReader
 from hisc4d.io.ouster.frames import LidarFrame
 from hisc4d.io.ouster.metadata import load_metadata
@@ -18,15 +17,13 @@ from hisc4d.io.ouster.xyz import cartesian, make_xyz_lut
 from hisc4d.sim.capture import HEAD, person_pose_function
 from hisc4d.sim.scenes import make_scene
 
-DURATION_S = 14.0
+DURATION_S = 20.0
+SEED = 0
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim")
-    assert main(["sim", "--scene", "gym", "--duration", str(DURATION_S), "--seed", "3", "-o", str(out),
-                 "--no-progress"]) == 0
-    return out
+def capture(sim_gym20):
+    return sim_gym20
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +49,7 @@ def test_log_holds_every_stream_and_decodes(capture, decoded):
 def test_points_lie_on_the_scene_and_on_the_second_person(capture, decoded):
     info, frames, _ = decoded
     gt = np.load(capture / "gt.npz")
-    scene = make_scene("gym", 3)
+    scene = make_scene("gym", SEED)
     rs = o3d.t.geometry.RaycastingScene()
     rs.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)), o3d.core.Tensor(scene.faces.astype(np.uint32)))
     pose_at = person_pose_function(gt["times_s"], gt["world_T_lidar_100hz"])
@@ -127,7 +124,7 @@ def test_no_body_sinks_into_the_floor(capture):
     from hisc4d.sim.scenes import floor_height
 
     gt = np.load(capture / "gt.npz")
-    scene = make_scene("gym", 3)
+    scene = make_scene("gym", SEED)
     body = BodyModel.load(dtype=torch.float64)
     idx = np.arange(0, len(gt["times_s"]), 50)
     for who in ("wearer", "second"):

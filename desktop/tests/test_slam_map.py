@@ -21,19 +21,13 @@ from hisc4d.slam.keyframes import level_frame
 from hisc4d.slam.pipeline import load_keyframes
 from hisc4d.slam.trajectory import invert, read_tum, transform_points, write_tum
 
-DURATION_S = 20.0
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    """A fresh `hisc4d sim --scene gym --duration 20 --seed 0`, or the one $HISC_SLAM_TEST_CAPTURE names."""
+def capture(sim_gym20):
+    """The shared 20 s gym capture (conftest), or the one $HISC_SLAM_TEST_CAPTURE names."""
     made = os.environ.get("HISC_SLAM_TEST_CAPTURE")
-    if made:
-        return Path(made)
-    out = tmp_path_factory.mktemp("sim")
-    assert main(["sim", "--scene", "gym", "--duration", str(DURATION_S), "--seed", "0", "-o", str(out),
-                 "--no-progress"]) == 0
-    return out
+    return Path(made) if made else sim_gym20
 
 
 @pytest.fixture(scope="module")

@@ -23,20 +23,11 @@ from hisc4d.sync.jumps import GRAVITY, Apex, find_apexes, fit_apex
 from hisc4d.sync.pipeline import SyncConfig, sync_capture
 from hisc4d.sync.resample import resample, slerp
 
-SIM_ARGS = ["--scene", "gym", "--duration", "20", "--seed", "0"]
 
 
 @pytest.fixture(scope="module")
-def sim_capture(request) -> Path:
-    """A 20 s simulated gym capture: $HISC4D_SIM_CAPTURE when it names one made with SIM_ARGS, else made once
-    into pytest's cache."""
-    given = os.environ.get("HISC4D_SIM_CAPTURE")
-    if given:
-        return Path(given)
-    out = Path(request.config.cache.mkdir("hisc4d_sim_gym20_s0"))
-    if not (out / "gt.npz").is_file():
-        assert main(["sim", *SIM_ARGS, "-o", str(out), "--no-progress"]) == 0
-    return out
+def sim_capture(sim_gym20) -> Path:
+    return sim_gym20
 
 
 def gt_trajectory(capture: Path) -> Trajectory:
