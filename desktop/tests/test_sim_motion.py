@@ -1,5 +1,5 @@
 """The scripted capture motion: protocol events, paths along the route, feet planted on a ramp, steps and stairs,
-no body inside any scene, the suit's errors and clock."""
+the two people never inside each other, no body inside any scene, the suit's errors and clock."""
 
 from __future__ import annotations
 
@@ -192,6 +192,29 @@ def test_stable_feet_touch_the_ground_and_do_not_slip(capture, body):
         assert max(slips) < 0.01, f"{person.name}: a standing foot slides {max(slips):.3f} m"
 
 
+MIN_PELVIS_GAP_M = 0.5  # the script has no handshake or ball pass: the two bodies never come closer than this
+
+
+def pelvis_gap(capture) -> np.ndarray:
+    """Horizontal pelvis-to-pelvis distance of the two people, per frame."""
+    return np.linalg.norm(capture.wearer.pelvis[:, :2] - capture.second.pelvis[:, :2], axis=1)
+
+
+def test_the_two_never_walk_through_each_other(capture):
+    gap = pelvis_gap(capture)
+    assert gap.min() >= MIN_PELVIS_GAP_M, f"pelvises {gap.min():.2f} m apart at {capture.times_s[gap.argmin()]:.2f} s"
+
+
+def test_an_out_and_back_route_passes_side_by_side(body):
+    """A U-turn at the end of a straight corridor: the leader comes back past the wearer, one on each side."""
+    cap = script_capture(np.array([[8.0, 0.0, 0.0]]), lambda x, y: np.zeros_like(np.asarray(x, float)),
+                         (0.0, 0.0), 0.0, 30.0, seed=2, body=body)
+    reached = np.linalg.norm(cap.wearer.pelvis[:, :2] - [8.0, 0.0], axis=1).min()
+    assert reached < 0.5
+    gap = pelvis_gap(cap)
+    assert gap.min() >= MIN_PELVIS_GAP_M, f"pelvises {gap.min():.2f} m apart at {cap.times_s[gap.argmin()]:.2f} s"
+
+
 STAIRS_FROM_X, STAIRS_RISERS = 4.0, 6
 
 
@@ -342,3 +365,6 @@ def test_no_body_inside_any_scene(name, body):
                                       f"scene at {motion.times_s[frames[worst[0]]]:.2f} s")
         gap = walls.compute_distance(o3d.core.Tensor(person.pelvis.astype(np.float32))).numpy()
         assert gap.min() > 0.3, f"{name}: {person.name} pelvis {gap.min():.2f} m from a wall"
+    apart = pelvis_gap(motion)
+    assert apart.min() >= MIN_PELVIS_GAP_M, (f"{name}: pelvises {apart.min():.2f} m apart at "
+                                             f"{motion.times_s[apart.argmin()]:.2f} s")

@@ -20,7 +20,7 @@ import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from scipy.ndimage import binary_closing, binary_opening, maximum_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
 
 from hisc4d.body.model_file import JOINT_NAMES, PARENTS
@@ -36,7 +36,10 @@ JUMP_HALF_WINDOW_S = 1.1
 CONTACT_HEIGHT = 0.03       # m above the ground: a sole this low and this slow is standing
 CONTACT_SPEED = 0.35        # m/s
 SWING_CLEARANCE = 0.02     # m: the least toe clearance of a swinging foot over the floor
-MAX_PIN = 0.12             # m a standing foot is held against what the blended pose wants
+MAX_PIN = 0.5              # m a standing foot is held against what the blended pose wants
+JUMP_CONTACT_HEIGHT = 0.025  # m: in a jump a sole this low stands, however fast the mocap foot shuffles
+JUMP_FLICKER_S = 0.08      # shorter flights or stances of a jump clip are mocap noise
+JUMP_CLEARANCE = 0.025     # m: a foot off the ground in a jump is this far up from its first frame (take-off)
 TOE_SUBSAMPLE = 1          # every toe vertex: a step edge under the foot can catch any one of them
 A_POSE_ARM_DROP_DEG = 45.0
 J = {name: i for i, name in enumerate(JOINT_NAMES)}
@@ -186,7 +189,7 @@ def gait_phase(speed: np.ndarray, rate: float, gait: "LocalClip") -> np.ndarray:
 
 
 def _clip_to_local(poses: np.ndarray, trans: np.ndarray, rate: float, shape: ShapedBody,
-                   heading: float) -> LocalClip:
+                   heading: float, jump: bool = False) -> LocalClip:
     n = poses.shape[0]
     local = Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(n, 24, 3, 3)
     local[:, 0] = rot_z(-heading) @ R_WORLD_SMPL @ local[:, 0]
@@ -202,7 +205,12 @@ def _clip_to_local(poses: np.ndarray, trans: np.ndarray, rate: float, shape: Sha
         prev = soles[s][np.maximum(np.arange(n) - 1, 0), v, :2]
         speed = np.linalg.norm(xy - prev, axis=1) * rate
         speed[0] = speed[1] if n > 1 else 0.0
-        contact[:, i] = (lowest[:, i] - ground < CONTACT_HEIGHT) & (speed < CONTACT_SPEED)
+        if jump:  # height alone, without the flicker of a noisy mocap foot: a jump leaves the floor or not
+            flicker = np.ones(max(1, int(JUMP_FLICKER_S * rate)), bool)
+            low = lowest[:, i] - ground < JUMP_CONTACT_HEIGHT
+            contact[:, i] = binary_opening(binary_closing(low, flicker, border_value=1), flicker, border_value=1)
+        else:
+            contact[:, i] = (lowest[:, i] - ground < CONTACT_HEIGHT) & (speed < CONTACT_SPEED)
     return LocalClip(_quat(local[:, 0]), _quat(local[:, 1:]), pelvis[:, 2] - ground, contact, rate)
 
 
@@ -262,7 +270,7 @@ def jump_clip(shape: ShapedBody, apex_s: float) -> tuple[LocalClip, float]:
     half = int(JUMP_HALF_WINDOW_S * rate)
     window = slice(apex - half, apex + half + 1)
     heading = float(np.mean(_facing(motion.poses[window])))
-    clip = _clip_to_local(motion.poses[window], motion.trans[window], rate, shape, heading)
+    clip = _clip_to_local(motion.poses[window], motion.trans[window], rate, shape, heading, jump=True)
     return clip, half / rate
 
 
@@ -336,7 +344,9 @@ TURN_STEP_DEG = 75.0        # the most one foot turns in a step of a turn in pla
 TURN_STEP_LIFT_M = 0.05     # how high a turning step lifts the foot
 STAIRS_SPEED = 0.6          # m/s over the ground on stairs and steep slopes
 SIDE_GAP_M = 0.8            # pelvis to pelvis, walking side by side or one behind the other
+SIDE_RAMP = 0.15            # of the walk, moving over to the wearer's side and back
 BODY_CLEARANCE_M = 0.45     # pelvis axis to the nearest obstacle at the side
+U_TURN_DEG = 150.0          # a pivot this sharp turns back: walking beside, the second person changes sides
 
 
 def _wrap(a):
@@ -662,10 +672,11 @@ def _takes_level(floor_height) -> bool:
 
 
 def _foot_grounds(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndarray], contact: np.ndarray,
-                  floor_height, level_z: np.ndarray, step_lift: np.ndarray) -> np.ndarray:
+                  floor_height, level_z: np.ndarray, step_lift: np.ndarray, jumping: np.ndarray) -> np.ndarray:
     """(N, 2) how far each foot must be raised: standing, so that its lowest sole vertex is on the floor and none
     is under it; swinging, a smooth blend between its take-off and landing lifts, with a bump that clears what
-    the floor does in between (at least step_lift (N,) above the blend)."""
+    the floor does in between (at least step_lift (N,) above the blend); in a jump (jumping (N,)) a foot is
+    JUMP_CLEARANCE up from the first frame it leaves the floor to the last before it lands."""
     n = contact.shape[0]
     lift = np.zeros((n, 2))
     for i, s in enumerate(SIDES):
@@ -686,7 +697,8 @@ def _foot_grounds(world_soles: dict[str, np.ndarray], local_z: dict[str, np.ndar
             # never into the floor; the clearance margin comes within a few frames of lift-off and touch-down
             k = np.arange(b - a)
             ease = np.minimum(1.0, np.minimum(k + 1, b - a - k) / 4.0)
-            lift[a:b, i] = np.maximum(swing, need[a:b] + SWING_CLEARANCE * ease)
+            least = np.where(jumping[a:b], JUMP_CLEARANCE, SWING_CLEARANCE * ease)
+            lift[a:b, i] = np.maximum(swing, need[a:b] + least)
     return lift
 
 
@@ -783,7 +795,8 @@ def place_person(name: str, script: PersonScript, shape: ShapedBody, stand: Loca
     pins = _pin_offsets(world_soles, local_z, contact)
     world_soles = {s: world_soles[s] + pins[:, i, None] for i, s in enumerate(SIDES)}
     step_lift = TURN_STEP_LIFT_M * (1.0 - script.gait_weight)
-    lift = _foot_grounds(world_soles, local_z, contact, floor_height, script.level_z, step_lift)
+    lift = _foot_grounds(world_soles, local_z, contact, floor_height, script.level_z, step_lift,
+                         script.jump_weight > 0)
     lower = lift.min(axis=1)
     body_lift = np.minimum(_moving_average(lower, int(0.25 * rate)), lower)
     local[:, 0] = turn @ local[:, 0]
@@ -825,10 +838,21 @@ def _gait_phases(speed: np.ndarray, rate: float, gait: LocalClip) -> np.ndarray:
     return phase
 
 
+def _u_turn_sides(path: SmoothPath) -> np.ndarray:
+    """(M,) +1 where the second person walks beside the wearer on the left of the path, -1 on the right: it
+    changes sides at each U-turn, so that it stays on its side of the wearer while both turn about."""
+    side = np.ones(len(path.s))
+    for i, turn in path.pivots:
+        if abs(turn) > np.radians(U_TURN_DEG):
+            side[i:] *= -1
+    return side
+
+
 def _side_offsets(path: SmoothPath, clearance) -> np.ndarray:
-    """(M,) how far left of the path the second person can walk beside the wearer: up to SIDE_GAP_M where the
-    scene leaves room (clearance(points (P, 3)) -> distance to the nearest obstacle), never near a pivot."""
-    normal = np.stack([-np.sin(path.yaw), np.cos(path.yaw)], axis=1)
+    """(M,) how far to the side of the path (_u_turn_sides) the second person can walk beside the wearer: up to
+    SIDE_GAP_M where the scene leaves room (clearance(points (P, 3)) -> distance to the nearest obstacle), never
+    near a pivot other than a U-turn."""
+    normal = _u_turn_sides(path)[:, None] * np.stack([-np.sin(path.yaw), np.cos(path.yaw)], axis=1)
     offset = np.full(len(path.s), SIDE_GAP_M)
     if clearance is not None:
         offset[:] = 0.0
@@ -840,10 +864,25 @@ def _side_offsets(path: SmoothPath, clearance) -> np.ndarray:
             ok = idx[room >= BODY_CLEARANCE_M]
             offset[ok] = o
         offset = np.interp(np.arange(len(path.s)), idx, offset[idx])
-    for i, _ in path.pivots:
-        offset[np.abs(path.s - path.s[i]) < 2.0] = 0.0
+    for i, turn in path.pivots:
+        if abs(turn) <= np.radians(U_TURN_DEG):
+            offset[np.abs(path.s - path.s[i]) < 2.0] = 0.0
     window = int(1.5 / PATH_SAMPLE_M)
     return _moving_average(minimum_filter1d(offset, window), window)
+
+
+def _beside_vectors(offset: np.ndarray, yaw: np.ndarray, pivoting: np.ndarray) -> np.ndarray:
+    """(N, 2) the second person's offset (N,) to the side of its heading: left, right after each U-turn in place
+    (as _u_turn_sides); while it turns in place the offset blends from before the turn to after it, so that it
+    stays where it is (and where it had no room beside there is no offset)."""
+    side = np.ones(len(yaw))
+    runs = _runs(pivoting)
+    for a, b in runs:
+        if abs(yaw[b - 1] - yaw[max(a - 1, 0)]) > np.radians(U_TURN_DEG):
+            side[b:] *= -1
+    vec = (offset * side)[:, None] * np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
+    _bridge_swings(vec, ~pivoting)
+    return vec
 
 
 def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: float, duration_s: float, seed: int,
@@ -934,7 +973,9 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
     plan2 = plan_walk(path2, start_yaw, start_yaw, cruise, rate_hz)
     side_room = np.interp(plan.u, path2.u, _side_offsets(path2, clearance))
     q = plan.s / path.length
-    side_weight = _smoothstep((q - 0.4) / 0.05) * _smoothstep((0.7 - q) / 0.05)
+    # half-way beside the wearer at 0.4 and 0.7 of the walk; moving over in steps, not sliding sideways
+    side_weight = (_smoothstep((q - 0.4 + SIDE_RAMP / 2) / SIDE_RAMP)
+                   * _smoothstep((0.7 + SIDE_RAMP / 2 - q) / SIDE_RAMP))
     mid = np.sign(lead_end) * 3.0
     lead = np.interp(q, [0.0, 0.12, 0.4, 0.7, 0.88, 1.0], [ahead, 3.0, 3.0, mid, mid, lead_end])
     beside = np.sqrt(np.maximum(SIDE_GAP_M ** 2 - side_room ** 2, 0.0))  # one behind the other where it is narrow
@@ -942,16 +983,18 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
     target_tau = np.interp(plan.u + lead, plan2.u, np.arange(len(plan2.u)) / rate_hz)
     walking = t >= walk_from
     target_tau = np.r_[target_tau, np.full(max(0, int(walking.sum()) - len(target_tau)), plan2.duration_s)]
-    # follow the target plan time at 0.7-1.3 x the plan's pace, so turns in place keep their steps
+    # follow the target plan time at up to 1.3 x the plan's pace, slowing to 0.5 x walking (to fall behind the
+    # wearer in time) and to 0.7 x turning in place, so that turns keep their steps
     tau2 = np.zeros(int(walking.sum()))
     for f in range(1, len(tau2)):
-        pace = np.clip(1.0 + 2.0 * (target_tau[f] - tau2[f - 1]), 0.7, 1.3)
+        slowest = 0.7 if plan2.pivoting[min(int(tau2[f - 1] * rate_hz), len(plan2.s) - 1)] else 0.5
+        pace = np.clip(1.0 + 2.0 * (target_tau[f] - tau2[f - 1]), slowest, 1.3)
         tau2[f] = min(tau2[f - 1] + pace / rate_hz, plan2.duration_s)
     tau_second = np.full(n, -1.0)
     tau_second[walking] = tau2
     xy2, yaw2, level2, pivot2, _ = executed(plan2, tau_second, second_start, start_yaw)
     beside_w = np.interp(t - walk_from, np.arange(len(plan.u)) / rate_hz, side_weight * side_room, left=0, right=0)
-    xy2 = xy2 + beside_w[:, None] * np.stack([-np.sin(yaw2), np.cos(yaw2)], axis=1) * ~pivot2[:, None]
+    xy2 = xy2 + _beside_vectors(beside_w, yaw2, pivot2)
     second_wave = (at_fraction(0.18), at_fraction(0.18) + 2.5)
     second_script = person_script(xy2, yaw2, level2, pivot2, gaits[1], _ramp(t, *second_wave, 0.4))
 
