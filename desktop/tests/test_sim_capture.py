@@ -134,3 +134,26 @@ def test_no_body_sinks_into_the_floor(capture):
         floor = floor_height(scene, np.column_stack([v[:, :2], np.zeros(len(v))]))
         below = v[:, 2] - floor
         assert np.nanmin(below) > -0.01, who  # no vertex more than 1 cm under the floor beneath it
+
+
+def test_imu_feels_the_heads_own_acceleration(capture):
+    """The accelerometer's specific force has the magnitude |a - g| of the LiDAR's true motion (a walking head:
+    a few m/s^2 around gravity), not the kinks of the sampled trajectory."""
+    from hisc4d.io.ouster.source import ImuBatch
+
+    info = load_metadata(capture / "ouster.json")
+    batches = [b for b in iter_decode(capture / "capture.lcm", info) if isinstance(b, ImuBatch)]
+    ts = np.concatenate([b.ts for b in batches]).astype(np.float64)
+    accel = np.concatenate([b.accel for b in batches])
+    gt = np.load(capture / "gt.npz")
+    t = (ts - float(gt["sensor_clock_start_ns"])) * 1e-9
+    times, position = gt["times_s"], gt["world_T_lidar_100hz"][:, :3, 3]
+    dt = times[1] - times[0]
+    a = np.zeros_like(position)
+    a[1:-1] = (position[2:] - 2 * position[1:-1] + position[:-2]) / dt**2
+    a[:, 2] += 9.80665
+    inside = (t > times[1]) & (t < times[-2])
+    truth = np.stack([np.interp(t[inside], times, np.linalg.norm(a, axis=1))], axis=1)[:, 0]
+    measured = np.linalg.norm(accel[inside], axis=1)
+    assert np.median(np.abs(measured - 9.80665)) < 3.0
+    assert np.median(np.abs(measured - truth)) < 1.0

@@ -278,9 +278,11 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
                        frame_samples=np.array(frame_samples))
     frame_poses, frame_ids, frame_times, second_visible, wearer_visible = [], [], [], [], []
     lidar_count = imu_count = 0
+    # The pose is linear between the body samples: differencing over one sample step gives the motion's own
+    # acceleration, a shorter step would see only the kinks at the samples (ten times too large).
     imu = simulate_imu(info, lidar_pose_at, float(times[0]) + 0.01, float(times[-1] - times[0]) - 0.02, rng=rng,
                        accel_bias_mps2=rng.normal(0, 0.05, 3), gyro_bias_rps=rng.normal(0, 0.002, 3),
-                       timestamp_offset_ns=SENSOR_CLOCK_START_NS)
+                       differentiation_step_s=1.0 / motion.rate_hz, timestamp_offset_ns=SENSOR_CLOCK_START_NS)
     mocap_events, suits = pn_studio_streams(out, rig, people, body, motion.rate_hz, seed)
     # Everything that is not lidar, in time order, written between the lidar packets as a receiver logs it.
     others = sorted([(float(t), "imu", p) for t, p in zip(imu.time_s, imu_packets(imu))]
