@@ -10,13 +10,17 @@ add_library(hisc_capture STATIC
   control_socket.cpp
   daemon.cpp
   event_log_file.cpp
+  event_stream.cpp
   gap_counter.cpp
   http_api.cpp
+  live_map.cpp
+  live_status.cpp
   log_session.cpp
   log_writer.cpp
   manifest.cpp
   messages.cpp
   mocap_attribution.cpp
+  odometry_thread.cpp
   ouster_http.cpp
   publisher.cpp
   receiver.cpp
@@ -28,7 +32,7 @@ add_library(hisc_capture STATIC
   udp_receiver.cpp
 )
 target_include_directories(hisc_capture PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/.. ${HTTPLIB_INCLUDE_DIR})
-target_link_libraries(hisc_capture PUBLIC hisc_device PkgConfig::HTTPLIB CLI11::CLI11 Threads::Threads)
+target_link_libraries(hisc_capture PUBLIC hisc_device hisc_odometry hisc_sync PkgConfig::HTTPLIB CLI11::CLI11 Threads::Threads)
 target_compile_definitions(hisc_capture PRIVATE HISC_SOURCE_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
 
 add_executable(hisc-capture hisc_capture.cpp)
@@ -40,6 +44,7 @@ add_executable(capture_tests
   tests/test_event_log.cpp
   tests/test_gaps.cpp
   tests/test_input_event.cpp
+  tests/test_live.cpp
   tests/test_messages.cpp
   tests/test_rig_config.cpp
   tests/test_session.cpp

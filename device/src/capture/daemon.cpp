@@ -1,7 +1,5 @@
 #include "capture/daemon.hpp"
 
-#include <hiscmsg/odometry_pose_t.hpp>
-
 #include <cstdio>
 #include <iostream>
 #include <set>
@@ -38,16 +36,6 @@ std::string seconds_text(double s) {
   return text;
 }
 
-const char* odometry_state_name(int8_t state) {
-  switch (state) {
-    case hiscmsg::odometry_pose_t::STATE_INITIALIZING: return "initializing";
-    case hiscmsg::odometry_pose_t::STATE_TRACKING: return "tracking";
-    case hiscmsg::odometry_pose_t::STATE_DEGRADED: return "degraded";
-    case hiscmsg::odometry_pose_t::STATE_LOST: return "lost";
-  }
-  return "unknown";
-}
-
 }  // namespace
 
 Daemon::Daemon(CaptureConfig config) : config_(std::move(config)), streams_(make_streams(config_)) {
@@ -61,11 +49,15 @@ Daemon::Daemon(CaptureConfig config) : config_(std::move(config)), streams_(make
     std::cerr << "hisc-capture: UDP receive buffer is " << sockets_.lidar.buffer_bytes << " bytes, not "
               << config_.socket_buffer_bytes << " (raise net.core.rmem_max or run with CAP_NET_ADMIN)" << std::endl;
   reported_dead_.assign(streams_.all.size(), false);
+  live_odometry_ = std::make_unique<LiveOdometry>(*this, live_map_, config_.performers);
+  listeners_.push_back(live_odometry_->listener());
+  events_ = std::make_unique<EventStream>([this] { return status_json(status()); }, live_map_);
 }
 
 Daemon::~Daemon() { shutdown(); }
 
 void Daemon::run() {
+  live_odometry_->start();
   receiver_ = std::make_unique<Receiver>(sockets_, streams_, *writer_, *publisher_, metadata_,
                                          mocap_forms_from_name(config_.pnstudio_form), listeners_);
   receiver_thread_ = std::thread([this] {
@@ -87,6 +79,8 @@ void Daemon::shutdown() {
     quit_ = true;
   }
   wake_.notify_all();
+  events_->close();
+  live_odometry_->stop();
   // The receiver first: it logs what is still in the socket buffers before the session closes.
   if (receiver_) receiver_->stop();
   if (receiver_thread_.joinable()) receiver_thread_.join();
@@ -167,8 +161,8 @@ StatusReport Daemon::status() {
   }
   if (!dead.empty()) problems.push_back("no data from " + dead);
   for (const auto& p : problems) r.message += (r.message.empty() ? "" : "; ") + p;
-  r.sync_events = sync_events_;
-  r.odometry_state = odometry_state_;
+  r.sync_events = live_status_.sync_events();
+  r.odometry = live_status_.odometry(now);
   if (auto m = metadata_.get()) r.metadata_source = m->source;
   return r;
 }
@@ -195,7 +189,7 @@ void Daemon::status_loop() {
 
 ControlHandlers Daemon::control_handlers() {
   return {[this] { return start_recording(); }, [this] { stop_recording("request"); },
-          [this] { return status_json(status()); }};
+          [this] { return status_json(status()); }, [this](httplib::Server& s) { events_->add_routes(s); }};
 }
 
 namespace {
@@ -214,13 +208,7 @@ const char* interned(const std::string& name) {
 void Daemon::send(const char* channel_name, SharedBytes encoded, int64_t host_real_ns) {
   const std::string name = channel_name;
   const char* channel = interned(name);
-  if (name == kChannelOdometry || name == kChannelSync) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (name == kChannelSync) ++sync_events_;
-    hiscmsg::odometry_pose_t pose;
-    if (name == kChannelOdometry && pose.decode(encoded->data(), 0, int(encoded->size())) > 0)
-      odometry_state_ = odometry_state_name(pose.state);
-  }
+  live_status_.on_message(name, *encoded, mono_now_ns());
   publisher_->publish(channel, encoded);
   writer_->push({channel, -1, host_real_ns / 1000, std::move(encoded)});
 }

@@ -9,9 +9,13 @@
 #include <thread>
 #include <vector>
 
+#include "capture/event_stream.hpp"
+#include "capture/live_map.hpp"
+#include "capture/live_status.hpp"
 #include "capture/log_writer.hpp"
 #include "capture/metadata_holder.hpp"
 #include "capture/odometry_seam.hpp"
+#include "capture/odometry_thread.hpp"
 #include "capture/publisher.hpp"
 #include "capture/receiver.hpp"
 #include "capture/rig_config.hpp"
@@ -57,14 +61,17 @@ class Daemon : public MessageSink {
   std::unique_ptr<Receiver> receiver_;
   std::vector<PacketListener> listeners_;
   ReceiverSockets sockets_;
+  // The live parts (issue 6 and 9): odometry and sync jumps on their own thread, the phone's map and feed.
+  LiveStatus live_status_;
+  LiveMap live_map_;
+  std::unique_ptr<LiveOdometry> live_odometry_;
+  std::unique_ptr<EventStream> events_;
 
   std::mutex mutex_;  // the fields below
   std::condition_variable wake_;
   bool quit_ = false;
   std::string sensor_problem_;
   std::vector<bool> reported_dead_;
-  int64_t sync_events_ = 0;
-  std::string odometry_state_;
 
   std::thread receiver_thread_, status_thread_, sensor_thread_;
 };

@@ -68,6 +68,7 @@ HttpApi::HttpApi(const HttpConfig& config, const std::string& static_dir, Contro
       reply(res, 200, handlers.status());
     });
   });
+  if (handlers.routes) handlers.routes(s);
   // httplib's mount point refuses paths that climb out of the folder ("..") and serves index.html for "/".
   if (!static_dir.empty() && !s.set_mount_point("/", static_dir))
     throw file_error(static_dir, "cannot be served as the phone page");

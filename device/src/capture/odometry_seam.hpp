@@ -1,5 +1,5 @@
 #pragma once
-// The seam for the odometry thread (issue 6): it is handed every lidar and IMU packet as received, and publishes
+// The seam for the odometry thread (issue 6): it is handed every lidar, IMU and PN Studio datagram as received, and publishes
 // (and logs) its poses through the daemon. Listeners run on the receiving thread: they must copy what they keep
 // and return at once (push into their own queue); they may not block.
 #include <cstddef>
@@ -12,7 +12,7 @@
 
 namespace hisc::capture {
 
-enum class PacketKind { lidar, imu };
+enum class PacketKind { lidar, imu, mocap };
 
 struct SensorPacket {
   PacketKind kind = PacketKind::lidar;
@@ -21,6 +21,7 @@ struct SensorPacket {
   bool valid = false;             // passed the packet checks of the current metadata
   int64_t host_mono_ns = 0, host_real_ns = 0;
   MetadataPtr metadata;           // the metadata the packet was checked against; null while there is none
+  int64_t avatar_index = -1;      // mocap: the performer's avatar (split-frame pieces: their frame's), -1 if none
 };
 
 using PacketListener = std::function<void(const SensorPacket&)>;

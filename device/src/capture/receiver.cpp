@@ -176,6 +176,11 @@ void Receiver::handle_mocap(const ReceivedDatagram& d) {
   emit(stream, kChannelMocap, d.host_real_ns,
        encode_mocap({d.host_mono_ns, d.host_real_ns}, next_seq(stream), sockets_[kMocap].port, address_text(d.from),
                     a.header, d.data, d.size));
+  if (!listeners_.empty()) {
+    const SensorPacket packet{PacketKind::mocap, d.data, d.size, a.header.avatar_index >= 0, d.host_mono_ns,
+                              d.host_real_ns, current_, a.header.avatar_index};
+    for (const auto& listener : listeners_) listener(packet);
+  }
 }
 
 }  // namespace hisc::capture

@@ -30,7 +30,7 @@ Json status_json(const StatusReport& r) {
           {"message", r.message},
           {"stop_reason", r.writer.stop_reason},
           {"sync_events", r.sync_events},
-          {"odometry", r.odometry_state.empty() ? Json(nullptr) : Json(r.odometry_state)},
+          {"odometry", r.odometry},
           {"metadata", r.metadata_source.empty() ? Json(nullptr) : Json(r.metadata_source)}};
 }
 

@@ -10,6 +10,10 @@
 #include "capture/messages.hpp"
 #include "capture/stream_health.hpp"
 
+namespace httplib {
+class Server;
+}
+
 namespace hisc::capture {
 
 struct StatusReport {
@@ -17,8 +21,8 @@ struct StatusReport {
   double elapsed_s = 0;
   std::vector<StreamSnapshot> streams;
   std::string message;  // "" when all is well
-  int64_t sync_events = 0;
-  std::string odometry_state;  // "" before the first pose
+  nlohmann::json sync_events = nlohmann::json::array();  // LiveStatus::sync_events
+  nlohmann::json odometry;     // LiveStatus::odometry: null before the first pose
   std::string metadata_source;  // "" while there is no metadata
 };
 
@@ -30,6 +34,7 @@ struct ControlHandlers {
   std::function<std::string()> start;  // "" on success, else why not
   std::function<void()> stop;
   std::function<nlohmann::json()> status;
+  std::function<void(httplib::Server&)> routes;  // more HTTP routes (the phone page's live feed), may be empty
 };
 
 }  // namespace hisc::capture
