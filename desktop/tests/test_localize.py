@@ -16,10 +16,9 @@ from scipy.spatial.transform import Rotation
 from hisc4d.body.layer import BodyModel
 from hisc4d.capture import Trajectory, write_tum
 from hisc4d.cli.main import main
+from hisc4d.localize.evaluation import wearer_errors
 from hisc4d.localize.first_person import head_to_lidar_at_start, pelvis_from_lidar, procrustes_yaw
 from hisc4d.localize.imu_pose import fit_betas_to_skeleton, rest_joints
-from hisc4d.metrics.evaluate import _Sim
-from hisc4d.metrics.results import load_person
 from hisc4d.sim.motion import pn_studio_template
 
 SIM_ARGS = ["--scene", "gym", "--duration", "20", "--seed", "0"]
@@ -77,26 +76,6 @@ def gt_trajectory(capture: Path) -> Trajectory:
                       Rotation.from_matrix(poses[:, :3, :3]).as_quat(), source="gt")
 
 
-def end_to_start_error(out: Path, capture: Path, method: str) -> float:
-    """|(F_end - F_start) - (F_end - F_start)_true|: the paper's GLE for a capture that need not end where it
-    starts (the simulated walks do not), feet as in hisc4d.metrics.gle."""
-    body = BodyModel.load(dtype=torch.float64)
-    reg = body.regions
-    feet = np.concatenate([reg.heel["left"], reg.toe["left"], reg.heel["right"], reg.toe["right"]])
-    r = load_person(out / "persons" / "wearer" / f"{method}.npz")
-    k = np.flatnonzero(r.valid)[[0, -1]]
-    truth = _Sim(capture)
-    calib = json.loads((out / "calib.json").read_text())
-    rot = (np.array(calib["world_T_lidar0"]) @ np.linalg.inv(truth.gt["frame_world_T_lidar"][0]))[:3, :3]
-    gp, gtr, gb = truth.smpl_at("wearer", r.lidar_time_s[k])
-    with torch.no_grad():
-        f = body(torch.as_tensor(r.poses[k]), torch.as_tensor(r.betas), torch.as_tensor(r.trans[k]))
-        g = body(torch.as_tensor(gp), torch.as_tensor(gb), torch.as_tensor(gtr))
-    d = f.vertices.numpy()[:, feet].mean(1)
-    dt = g.vertices.numpy()[:, feet].mean(1) @ rot.T
-    return float(np.linalg.norm((d[1] - d[0]) - (dt[1] - dt[0])))
-
-
 def test_hisc4d_localize_baselines_on_a_simulated_capture(sim_capture, tmp_path, capsys):
     traj = tmp_path / "gt.tum"
     write_tum(gt_trajectory(sim_capture), traj)
@@ -116,8 +95,10 @@ def test_hisc4d_localize_baselines_on_a_simulated_capture(sim_capture, tmp_path,
     b1, b2 = m["baseline1"], m["baseline2"]
     assert {"gle_m", "mpjpe_m", "fse_m", "acc_mps2"} <= set(b2)
     assert b2["mpjpe_m"] < 0.06 and b2["mpjpe_m"] < b1["mpjpe_m"] / 4
-    e1, e2 = end_to_start_error(out, sim_capture, "baseline1"), end_to_start_error(out, sim_capture, "baseline2")
+    errors = wearer_errors(out, sim_capture)  # GLE for a walk that need not end where it starts
+    e1, e2 = errors["baseline1"]["end_to_start_error_m"], errors["baseline2"]["end_to_start_error_m"]
     assert e2 < 0.1 and e2 < e1 / 4
+    assert errors["baseline2"]["gle_m"] == pytest.approx(b2["gle_m"], rel=1e-6)
 
 
 def test_hisc4d_localize_without_sync_says_what_to_run(tmp_path, capsys):

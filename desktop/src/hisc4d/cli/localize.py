@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.output.is_dir():
         raise file_error(args.output, "no such output folder (run `hisc4d sync CAPTURE -o OUT` first)")
+    from hisc4d.sync.pipeline import read_sync
+
+    synced = Path(read_sync(args.output).get("capture", ""))
+    if synced.resolve() != args.capture.resolve():
+        print(f"warning: {args.output} was synchronised from {synced}, not {args.capture}")
     loc = localize(args.output, args.trajectory, load_config(args.config), args.model)
     write_localisation(loc, args.output)
     if not args.no_plot:

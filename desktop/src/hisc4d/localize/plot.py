@@ -22,9 +22,9 @@ def plot_top_view(baseline1: PersonResult, baseline2: PersonResult, lidar: np.nd
 
     fig, ax = plt.subplots(figsize=(8, 8))
     p1, p2 = pelvis_positions(baseline1, pelvis_rest), pelvis_positions(baseline2, pelvis_rest)
-    ax.plot(lidar[valid, 0], lidar[valid, 1], color="0.5", lw=1.0, label="LiDAR trajectory")
     ax.plot(p1[valid, 0], p1[valid, 1], color="tab:red", lw=1.2, label="Baseline 1 (IMU only) pelvis")
     ax.plot(p2[valid, 0], p2[valid, 1], color="tab:blue", lw=1.2, label="Baseline 2 (IMU + LiDAR) pelvis")
+    ax.plot(lidar[valid, 0], lidar[valid, 1], "k--", lw=0.8, label="LiDAR trajectory", zorder=3)
     for p, c in ((p1, "tab:red"), (p2, "tab:blue")):
         q = p[valid]
         ax.plot(*q[0, :2], "o", color=c, ms=6)
