@@ -1,5 +1,6 @@
 """The phone page, in headless Chromium, against hisc-capture logging a replayed simulated capture: it shows the live
-status, refuses a tap without the pairing token, starts with it (the log grows), and stops."""
+status, the odometry's state, the map's cells and the start jump seen on the LiDAR and the wearer's suit, refuses a
+tap without the pairing token, starts with it (the log grows), and stops."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from capture_harness import CaptureDaemon, ReplayProcess, make_sim_capture, wait_until, TOKEN
 
@@ -72,6 +74,19 @@ def alive_streams(driver) -> set[str]:
     return {t.lstrip("● ").strip() for t in texts}
 
 
+def start_jump_seen(driver) -> set[str]:
+    """The rows of the sync table whose start cell says seen."""
+    rows = driver.execute_script(
+        "return Array.from(document.querySelectorAll('#sync-rows tr')).map((r) => "
+        "[r.cells[0].textContent, r.cells[1].className])")
+    return {name for name, cls in rows if cls == "seen"}
+
+
+def capture_has_start_jump(sim) -> bool:
+    gt = np.load(sim.dir / "gt.npz")
+    return "start_jump_apex_s" in gt.files and float(gt["start_jump_apex_s"]) > 0
+
+
 def screenshot(driver, name: str, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     driver.execute_script("window.scrollTo(0, 0)")
@@ -85,7 +100,7 @@ def http_up(daemon) -> bool:
         return False
 
 
-def test_phone_page_reads_status_and_controls_recording_with_the_token(daemon, browser, tmp_path):
+def test_phone_page_reads_status_and_controls_recording_with_the_token(daemon, browser, sim, tmp_path):
     wait_until(lambda: http_up(daemon), 20, "the daemon's HTTP API")
     browser.get(f"http://127.0.0.1:{daemon.http_port}/")
     wait_until(lambda: page_text(browser, "state") == "READY", 20, "the page to show the idle daemon")
@@ -95,6 +110,12 @@ def test_phone_page_reads_status_and_controls_recording_with_the_token(daemon, b
     except BaseException:
         print("daemon:", [(s["name"], s["alive"], s["count"]) for s in daemon.status()["streams"]], alive_streams(browser))
         raise
+    wait_until(lambda: page_text(browser, "odom").split(",")[0] in ("tracking", "degraded"), 60,
+               "the page to show the odometry tracking")
+    wait_until(lambda: browser.execute_script("return view.cells.size") > 0, 30, "a map cell on the page")
+    if capture_has_start_jump(sim):
+        wait_until(lambda: {"LiDAR", "wearer"} <= start_jump_seen(browser), 60,
+                   "the page to show the start jump seen on the LiDAR and the wearer's suit")
     shots = Path(os.environ.get("HISC_PHONE_SCREENSHOTS", tmp_path / "screens"))
     screenshot(browser, "phone_portrait_idle.png", shots)
 
