@@ -62,6 +62,7 @@ struct LiveOdometry::Worker {
   bool rebuilt = false;  // a new world frame: the live map starts again
 
   int64_t last_scan_ns = 0;
+  int late_streak = 0;  // lidar packets in a row that the assembler took for late
 
   bool ready(const MetadataPtr& m) {
     if (!m || !m->info || !m->format) return false;
@@ -172,10 +173,19 @@ void LiveOdometry::run() {
       map_.reset();
       w.rebuilt = false;
     }
-    w.frames.clear();
-    w.assembler->add(item.bytes.data(), w.frames);
     const int packets_per_frame =
         std::max(1, w.metadata->format->columns_per_frame / std::max(1, w.metadata->format->columns_per_packet));
+    w.frames.clear();
+    const uint64_t late = w.assembler->stats().late;
+    w.assembler->add(item.bytes.data(), w.frames);
+    // Frame ids went back (the sensor restarted with the same metadata, or a replay looped): the assembler takes
+    // every packet for a late one, so after two frames of them the odometry starts again.
+    w.late_streak = w.assembler->stats().late > late ? w.late_streak + 1 : 0;
+    if (w.late_streak > 2 * packets_per_frame) {
+      w.assembler.emplace(*w.metadata->format);
+      w.restart();
+      w.late_streak = 0;
+    }
     for (auto& frame : w.frames) {
       // A whole frame more is already waiting: this one is skipped, so the odometry catches up.
       if (lidar_behind >= packets_per_frame) {
