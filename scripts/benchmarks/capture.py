@@ -67,6 +67,7 @@ def main() -> int:
     p.add_argument("--lidar-speed", type=float, default=3.0, help="times the recorded lidar and IMU rate")
     p.add_argument("--bin", type=Path, default=Path(os.environ.get("HISC_BIN_DIR") or REPO_ROOT / "build" / "bin"))
     p.add_argument("--work", type=Path, default=None, help="folder for the session (default: a temporary one)")
+    p.add_argument("--no-odometry", action="store_true", help="the logger alone, without the live odometry thread")
     a = p.parse_args()
     sim = simulated_capture(a.sim)
     work = Path(tempfile.mkdtemp(prefix="hisc-bench-capture-", dir=a.work))
@@ -81,7 +82,8 @@ def run(a, sim: Path, work: Path) -> int:
     rig, sock, output = work / "rig.json", work / "capture.sock", work / "captures"
     write_rig(rig, output, sock, lidar, imu, pnstudio, sim / "ouster.json")
     with open(work / "daemon.out", "wb") as out, open(work / "daemon.err", "wb") as err:
-        daemon = subprocess.Popen([str(a.bin / "hisc-capture"), "run", "--rig", str(rig), "--record"],
+        daemon = subprocess.Popen([str(a.bin / "hisc-capture"), "run", "--rig", str(rig), "--record",
+                                   *(["--no-odometry"] if a.no_odometry else [])],
                                   stdout=out, stderr=err)
     while "ready" not in (work / "daemon.out").read_text():
         if daemon.poll() is not None:

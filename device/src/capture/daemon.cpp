@@ -49,15 +49,17 @@ Daemon::Daemon(CaptureConfig config) : config_(std::move(config)), streams_(make
     std::cerr << "hisc-capture: UDP receive buffer is " << sockets_.lidar.buffer_bytes << " bytes, not "
               << config_.socket_buffer_bytes << " (raise net.core.rmem_max or run with CAP_NET_ADMIN)" << std::endl;
   reported_dead_.assign(streams_.all.size(), false);
-  live_odometry_ = std::make_unique<LiveOdometry>(*this, live_map_, config_.performers);
-  listeners_.push_back(live_odometry_->listener());
+  if (config_.live_odometry) {
+    live_odometry_ = std::make_unique<LiveOdometry>(*this, live_map_, config_.performers);
+    listeners_.push_back(live_odometry_->listener());
+  }
   events_ = std::make_unique<EventStream>([this] { return status_json(status()); }, live_map_);
 }
 
 Daemon::~Daemon() { shutdown(); }
 
 void Daemon::run() {
-  live_odometry_->start();
+  if (live_odometry_) live_odometry_->start();
   receiver_ = std::make_unique<Receiver>(sockets_, streams_, *writer_, *publisher_, metadata_,
                                          mocap_forms_from_name(config_.pnstudio_form), listeners_);
   receiver_thread_ = std::thread([this] {
@@ -80,7 +82,7 @@ void Daemon::shutdown() {
   }
   wake_.notify_all();
   events_->close();
-  live_odometry_->stop();
+  if (live_odometry_) live_odometry_->stop();
   // The receiver first: it logs what is still in the socket buffers before the session closes.
   if (receiver_) receiver_->stop();
   if (receiver_thread_.joinable()) receiver_thread_.join();

@@ -22,7 +22,7 @@ struct Overrides {
   std::optional<int> http_port, lidar_port, imu_port, pnstudio_port;
   std::optional<int64_t> rotate_bytes, min_free_bytes;
   std::optional<double> rotate_seconds, stream_timeout_s;
-  bool no_configure = false, record = false;
+  bool no_configure = false, record = false, no_odometry = false;
 };
 
 template <typename T>
@@ -48,6 +48,7 @@ void apply_overrides(const Overrides& o, CaptureConfig& c) {
   apply(o.rotate_seconds, c.rotate_seconds);
   apply(o.stream_timeout_s, c.stream_timeout_s);
   if (o.no_configure) c.ouster.configure = false;
+  if (o.no_odometry) c.live_odometry = false;
 }
 
 int run_daemon(const std::string& rig, const Overrides& o, const char* argv0) {
@@ -141,6 +142,7 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   run->add_flag("--no-configure", o.no_configure, "do not configure the sensor, only fetch its metadata");
   run->add_flag("--record", o.record, "start recording at once");
+  run->add_flag("--no-odometry", o.no_odometry, "logging only: no live odometry, sync jumps or map");
 
   std::string socket;
   std::vector<CLI::App*> remotes;

@@ -58,6 +58,7 @@ struct CaptureConfig {
   std::string control_socket = "/run/hisc/capture.sock";  // "" = none
   HttpConfig http;
   ButtonConfig button;
+  bool live_odometry = true;  // odometry, live sync jumps and the phone's map; off = logging only
 };
 
 // Throws hisc::Error `RIG: capture.KEY: what is wrong`.
