@@ -28,12 +28,11 @@ from hisc4d.mocap.bvh import read_bvh
 from hisc4d.mocap.pns_datagram import encode_binary
 from hisc4d.msgs import mocap_datagram_t, raw_packet_t, sensor_metadata_t
 from hisc4d.paths import COMMON_DIR, REPO_ROOT
-from hisc4d.sim.cache import simulated_capture
+from hisc4d.sim.cache import shared_test_capture
 
 BIN_DIR = Path(os.environ.get("HISC_BIN_DIR") or REPO_ROOT / "build" / "bin")
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 TOKEN = "test-pairing-token"
-SIM_CAPTURE = ("gym", 20.0, 0)  # scene, seconds, seed: the capture every test of the stack shares
 PERFORMERS = ("wearer", "second")
 
 
@@ -87,13 +86,9 @@ class SimCapture:
         return self.dir / f"{performer}.bvh"
 
 
-def make_sim_capture(root: Path | None = None) -> SimCapture:
-    """The simulated capture the cross-language tests share ($HISC4D_SIM_CAPTURE, else hisc4d.sim.cache: made once,
-    remade when the simulator changes)."""
-    given = os.environ.get("HISC4D_SIM_CAPTURE")
-    if given:
-        return SimCapture(Path(given))
-    return SimCapture(simulated_capture(*SIM_CAPTURE, root=root))
+def make_sim_capture() -> SimCapture:
+    """The simulated capture the cross-language tests share (hisc4d.sim.cache.shared_test_capture)."""
+    return SimCapture(shared_test_capture())
 
 
 def rig_performers() -> dict[str, int]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -34,11 +33,7 @@ def shared_data() -> Path:
 
 @pytest.fixture(scope="session")
 def sim_gym20() -> Path:
-    """The 20 s simulated gym capture (seed 0) the tests share: $HISC4D_SIM_CAPTURE when set, else made once into
-    the simulation cache and remade only when the simulator's code changes (hisc4d.sim.cache)."""
-    given = os.environ.get("HISC4D_SIM_CAPTURE")
-    if given:
-        return Path(given)
-    from hisc4d.sim.cache import simulated_capture
+    """The simulated capture the tests share (hisc4d.sim.cache.shared_test_capture)."""
+    from hisc4d.sim.cache import shared_test_capture
 
-    return simulated_capture("gym", 20.0, 0)
+    return shared_test_capture()

@@ -18,8 +18,8 @@ TOLERANCE_S = 0.05
 
 
 @pytest.fixture(scope="module")
-def sim(tmp_path_factory):
-    return make_sim_capture(tmp_path_factory.getbasetemp().parent)
+def sim():
+    return make_sim_capture()
 
 
 @pytest.fixture(scope="module")

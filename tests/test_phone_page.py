@@ -23,8 +23,8 @@ pytestmark = pytest.mark.skipif(not (CHROMIUM and CHROMEDRIVER),
 
 
 @pytest.fixture(scope="module")
-def sim(tmp_path_factory):
-    return make_sim_capture(tmp_path_factory.getbasetemp().parent)
+def sim():
+    return make_sim_capture()
 
 
 @pytest.fixture

@@ -59,3 +59,9 @@ def simulated_capture(scene: str, duration_s: float, seed: int, root: Path | Non
         (partial / "complete").write_text("")
         partial.rename(out)
     return out
+
+
+def shared_test_capture() -> Path:
+    """The 20 s gym capture (seed 0) every test of the project shares: $HISC4D_SIM_CAPTURE when set, else cached."""
+    given = os.environ.get("HISC4D_SIM_CAPTURE")
+    return Path(given) if given else simulated_capture("gym", 20.0, 0)
