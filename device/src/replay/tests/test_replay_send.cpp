@@ -8,9 +8,11 @@
 #include <map>
 
 #include "replay/pacer.hpp"
+#include "replay/tests/list_source.hpp"
 
 using namespace hisc;
 using namespace hisc::replay;
+using hisc::replay::test_support::ListSource;
 
 namespace {
 
@@ -40,20 +42,6 @@ struct Receiver {
   }
 };
 
-class ListSource : public Source {
- public:
-  explicit ListSource(std::vector<Outgoing> items) : items_(std::move(items)) {}
-  bool next(Outgoing& out) override {
-    if (at_ >= items_.size()) return false;
-    out = items_[at_++];
-    return true;
-  }
-  void rewind() override { at_ = 0; }
-
- private:
-  std::vector<Outgoing> items_;
-  size_t at_ = 0;
-};
 
 }  // namespace
 

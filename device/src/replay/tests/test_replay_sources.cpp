@@ -17,9 +17,11 @@
 #include "replay/log_source.hpp"
 #include "replay/pcap_source.hpp"
 #include "replay/timeline.hpp"
+#include "replay/tests/list_source.hpp"
 
 using namespace hisc;
 using namespace hisc::replay;
+using hisc::replay::test_support::ListSource;
 
 namespace {
 
@@ -32,21 +34,6 @@ std::string temp_path(const std::string& name) {
   return testing::TempDir() + "replay_tests_" + std::to_string(getpid()) + "_" + name;
 }
 
-// A recording held in memory: the test's input, as a file source would read it.
-class ListSource : public Source {
- public:
-  explicit ListSource(std::vector<Outgoing> items) : items_(std::move(items)) {}
-  bool next(Outgoing& out) override {
-    if (at_ >= items_.size()) return false;
-    out = items_[at_++];
-    return true;
-  }
-  void rewind() override { at_ = 0; }
-
- private:
-  std::vector<Outgoing> items_;
-  size_t at_ = 0;
-};
 
 Outgoing item(int64_t t, Stream s, uint8_t tag) { return {t, s, io::Bytes{tag}}; }
 
