@@ -18,16 +18,13 @@ from hisc4d.capture.performer import PN_CHANNELS, PerformerMotion
 from hisc4d.cli.main import main
 from hisc4d.errors import HiscError
 from hisc4d.mocap.bvh import Bvh, Joint
+from hisc4d.sync.align import align_jump
 from hisc4d.sync.clock import ClockModel, clock_via_receive_times, fit_clock, match_apexes, sync_error_s
 from hisc4d.sync.jumps import GRAVITY, Apex, find_apexes, fit_apex
 from hisc4d.sync.pipeline import SyncConfig, sync_capture
 from hisc4d.sync.resample import resample, slerp
 
 
-
-
-SYNC_ON_NEW_MOTION = ("known (issue 7): on the simulator's current motion the sync error is 2.9 ms, above the 2 ms "
-                      "goal: the hips' apex lags the head's by up to 8 ms per hop")
 @pytest.fixture(scope="module")
 def sim_capture(sim_gym20) -> Path:
     return sim_gym20
@@ -107,6 +104,44 @@ def test_dropped_frames_leave_the_apex_where_it_is():
     assert max(abs(a.time_s - b) for a, b in zip(found, apexes)) < 5e-4
 
 
+def flexing_head(t: np.ndarray, apex_s: float) -> np.ndarray:
+    """A head in a jump: the ballistic flight with the neck dipping 4 cm just after the apex (no parabola)."""
+    flight = ballistic(t, apex_s)
+    return 1.9 + flight - 0.04 * np.exp(-((t - apex_s - 0.06) / 0.08) ** 2) * (flight > 0)
+
+
+def test_aligning_the_jump_shapes_removes_the_parabolas_bias_on_a_flexing_head():
+    shift, apex_s = 1234.56789, 3.0137  # LiDAR clock - suit clock; the true apex on the suit's clock
+    mt = np.arange(0.0, 8.0, 0.01)
+    worst_parabola, worst_aligned = 0.0, 0.0
+    for phase in (0.0, 0.011, 0.023, 0.037):  # where the 20 Hz LiDAR frames fall against the jump
+        lt = np.arange(0.0, 8.0, 0.05) + phase
+        la = find_apexes(lt + shift, flexing_head(lt, apex_s))[0]
+        ma = find_apexes(mt, flexing_head(mt, apex_s))[0]
+        al = align_jump(lt + shift, flexing_head(lt, apex_s) + 0.2, mt, flexing_head(mt, apex_s), la.time_s,
+                        ma.time_s)
+        assert al.aligned and al.samples >= 10
+        worst_parabola = max(worst_parabola, abs(la.time_s - shift - ma.time_s))
+        worst_aligned = max(worst_aligned, abs(al.lidar_time_s - shift - ma.time_s))
+    assert worst_parabola > 0.003  # the two parabolas pair the suit's apex with the wrong LiDAR time
+    assert worst_aligned < 1e-4
+
+
+def test_aligning_skips_a_burst_of_dropped_suit_frames():
+    shift, apex_s = 50.0, 3.0137
+    lt = np.arange(0.0, 8.0, 0.05) + 0.013
+    mt = np.arange(0.0, 8.0, 0.01)
+    keep = (mt < 2.95) | (mt > 3.08)  # the suit lost the frames around the apex
+    mh = flexing_head(mt, apex_s) + np.where(keep, 0.0, 0.5)  # what a straight line across the gap would not see
+    ma = find_apexes(mt[keep], mh[keep])[0]
+    al = align_jump(lt + shift, flexing_head(lt, apex_s), mt[keep], mh[keep], apex_s + shift, ma.time_s)
+    assert al.aligned and abs(al.lidar_time_s - shift - ma.time_s) < 5e-4
+    assert al.samples < np.sum(np.abs(lt - apex_s) <= 0.3)
+    few = align_jump(lt + shift, flexing_head(lt, apex_s), mt[keep], mh[keep], apex_s + shift, ma.time_s,
+                     half_window_s=0.06)
+    assert not few.aligned and few.lidar_time_s == apex_s + shift
+
+
 def apex(t: float) -> Apex:
     return Apex(t, 0.3, 0.3, 0.001, t, np.array([t]), np.array([0.3]))
 
@@ -182,9 +217,10 @@ def test_sync_config_rejects_unknown_settings():
     with pytest.raises(HiscError, match="unknown sync setting"):
         SyncConfig.from_dict({"min_prominence_m": 0.1, "wobble": 3}, "cfg.json")
     assert SyncConfig.from_dict({"min_prominence_m": 0.1}).jumps.min_prominence_m == 0.1
+    with pytest.raises(HiscError, match="wearer_point"):
+        SyncConfig.from_dict({"wearer_point": "knees"}, "cfg.json")
 
 
-@pytest.mark.xfail(strict=True, reason=SYNC_ON_NEW_MOTION)
 def test_sync_error_on_the_simulated_device_log_is_at_most_2_ms(sim_capture):
     cap = open_capture(sim_capture)
     result = sync_capture(cap, gt_trajectory(sim_capture))
@@ -196,7 +232,6 @@ def test_sync_error_on_the_simulated_device_log_is_at_most_2_ms(sim_capture):
     assert "receive" in result.performers["second"].clock.method
 
 
-@pytest.mark.xfail(strict=True, reason=SYNC_ON_NEW_MOTION)
 def test_sync_of_a_folder_without_the_device(sim_capture, tmp_path):
     for name in ("ouster.pcap", "ouster.json"):
         os.symlink(sim_capture / name, tmp_path / name)
@@ -211,7 +246,6 @@ def test_sync_of_a_folder_without_the_device(sim_capture, tmp_path):
     assert any("assumed to share the wearer's clock" in w for w in result.warnings)
 
 
-@pytest.mark.xfail(strict=True, reason=SYNC_ON_NEW_MOTION)
 def test_hisc4d_sync_and_eval(sim_capture, tmp_path, capsys):
     traj = tmp_path / "odom.tum"
     write_tum(gt_trajectory(sim_capture), traj)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hisc4d.mocap.bvh import Bvh, Joint
+from hisc4d.mocap.bvh import Bvh, Joint, forward_kinematics
 
 AXIS_UNIT_M = 0.01  # Axis Studio / PN Studio positions are centimetres
 PN_CHANNELS = ("Xposition", "Yposition", "Zposition", "Yrotation", "Xrotation", "Zrotation")
@@ -44,6 +44,19 @@ class PerformerMotion:
         if "Yposition" in root.channels:
             y = self.bvh.channels(0)[:, root.channels.index("Yposition")]
         return np.asarray(y, np.float64) * AXIS_UNIT_M
+
+    def sensor_position_m(self, head_T_sensor_m) -> np.ndarray | None:
+        """(N, 3) where the suit's skeleton puts a point fixed to its head (the LiDAR: the rig file's mount, head
+        frame +X left, +Y up, +Z forward), metres, the suit's Y-up world; None without a Head joint."""
+        if "Head" not in self.bvh.names:
+            return None
+        head = self.bvh.names.index("Head")
+        offset = np.asarray(head_T_sensor_m, np.float64)
+        out = np.empty((self.frames, 3))
+        for a in range(0, self.frames, 5000):  # in chunks: every joint's rotations of a long capture are big
+            pose = forward_kinematics(self.bvh, slice(a, a + 5000), scale=AXIS_UNIT_M)
+            out[a:a + 5000] = pose.positions[:, head] + np.einsum("fab,b->fa", pose.rotations[:, head], offset)
+        return out
 
 
 def unwrap_u32(counter: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ TRAJECTORY_FILE = "lidar_trajectory.tum"
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "sync",
-        help="calibrate and synchronise a capture (jumps in the LiDAR and hips heights)",
+        help="calibrate and synchronise a capture (jumps in the LiDAR height and the suits' heights)",
         description="Open CAPTURE (the device's log folder, a simulated capture, or a folder with an Ouster pcap, "
         "its metadata and one BVH per performer), calibrate it from its first scans and synchronise both suits' "
         "clocks to the LiDAR's from the start and end jumps. OUT gets calib.json, sync.json, "

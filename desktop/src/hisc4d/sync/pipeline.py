@@ -1,10 +1,11 @@
-"""The sync stage: jumps in the LiDAR trajectory height and in each performer's hips height, each suit's clock,
-and both performers resampled at the LiDAR frame times; cached in OUT as sync.json and one npz per performer."""
+"""The sync stage: jumps in the LiDAR trajectory height and in each performer's height (the wearer's at the point
+where its skeleton carries the LiDAR, the second person's hips), each suit's clock, and both performers resampled at
+the LiDAR frame times; cached in OUT as sync.json and one npz per performer."""
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,8 @@ import numpy as np
 from hisc4d.capture.folder import Capture
 from hisc4d.capture.trajectory import Trajectory
 from hisc4d.errors import HiscError, file_error
+from hisc4d.paths import COMMON_DIR
+from hisc4d.sync.align import JumpAlignment, align_jump
 from hisc4d.sync.clock import ClockModel, clock_via_receive_times, fit_clock, match_apexes
 from hisc4d.sync.jumps import Apex, JumpParams, find_apexes
 from hisc4d.sync.resample import MAX_GAP_S, resample
@@ -26,6 +29,9 @@ class SyncConfig:
     lidar_up: tuple[float, float, float] = (0.0, 0.0, 1.0)  # gravity-aligned odometry: +Z is up
     match_tolerance_s: float = 0.3
     max_gap_s: float = MAX_GAP_S
+    wearer_point: str = "sensor"    # "sensor": the suit's head joint + the rig's LiDAR mount; "hips": the paper's
+    align_half_window_s: float = 0.3  # the wearer's matched jumps aligned over this much around each apex; 0: off
+    align_search_s: float = 0.04
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "config") -> "SyncConfig":
@@ -39,6 +45,8 @@ class SyncConfig:
         cfg = cls(JumpParams(**jump), **doc)
         if np.linalg.norm(cfg.lidar_up) == 0:
             raise HiscError(f"{source}: lidar_up must not be zero")
+        if cfg.wearer_point not in ("sensor", "hips"):
+            raise HiscError(f"{source}: wearer_point must be \"sensor\" or \"hips\", not {cfg.wearer_point!r}")
         return cfg
 
 
@@ -51,6 +59,9 @@ class PerformerSync:
     frames: int
     dropped_frames: int
     mocap_span_s: tuple[float, float]
+    point: str = "hips"                 # which height of the suit's skeleton was used
+    heights_m: np.ndarray | None = None
+    alignments: list[JumpAlignment] = field(default_factory=list)  # per pair, when the jumps' shapes were aligned
 
 
 @dataclass
@@ -74,8 +85,11 @@ class SyncResult:
             "performers": {
                 n: {"offset_s": p.clock.offset_s, "rate": p.clock.rate, "ppm": p.clock.ppm, "method": p.clock.method,
                     "frames": p.frames, "dropped_frames": p.dropped_frames, "mocap_span_s": list(p.mocap_span_s),
-                    "apexes": [apex(a) for a in p.apexes],
-                    "pairs": [{"lidar_s": a.time_s, "mocap_s": b.time_s} for a, b in p.pairs],
+                    "height_point": p.point, "apexes": [apex(a) for a in p.apexes],
+                    "pairs": [{"lidar_apex_s": a.time_s, "mocap_s": b.time_s,
+                               **({"lidar_s": al.lidar_time_s, "aligned": al.aligned, "rms_m": al.rms_m,
+                                   "samples": al.samples} if al else {"lidar_s": a.time_s})}
+                              for (a, b), al in zip(p.pairs, p.alignments or [None] * len(p.pairs))],
                     "resampled": f"{n}_at_lidar.npz"}
                 for n, p in self.performers.items()},
             "warnings": self.warnings,
@@ -87,9 +101,31 @@ def lidar_heights(traj: Trajectory, up) -> np.ndarray:
     return traj.positions @ (u / np.linalg.norm(u))
 
 
+def lidar_mount_m() -> np.ndarray:
+    """The LiDAR's position in the head joint's frame from the rig file (+X left, +Y up, +Z forward)."""
+    m = json.loads((COMMON_DIR / "config" / "rig.json").read_text())["lidar_mount"]
+    return np.array([0.0, m["above_head_joint_m"], m["forward_of_head_joint_m"]])
+
+
+def performer_height(motion, role: str, config: SyncConfig) -> tuple[np.ndarray, str]:
+    """The height whose jumps are matched to the LiDAR's: for the wearer the point where its skeleton carries the
+    LiDAR (the LiDAR is on the head, and a head's path in a jump is not the hips'), else the hips (the paper's)."""
+    if role == "wearer" and config.wearer_point == "sensor":
+        sensor = motion.sensor_position_m(lidar_mount_m())
+        if sensor is not None:
+            return sensor[:, 1], "sensor"
+    return motion.hips_height_m(), "hips"
+
+
+def aligned_pairs(pairs, alignments: list[JumpAlignment]):
+    """The pairs with each LiDAR time replaced by the aligned one (for the clock fit)."""
+    return [(replace(a, time_s=al.lidar_time_s), b) for (a, b), al in zip(pairs, alignments)]
+
+
 def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = SyncConfig()) -> SyncResult:
-    """Clocks of both suits against the LiDAR's. The wearer's from the jumps seen in both the LiDAR height and its
-    hips height; the second person's from its own jumps when it jumps with the wearer, else through the host
+    """Clocks of both suits against the LiDAR's. The wearer's from the jumps seen in both the LiDAR height and the
+    height of its skeleton's LiDAR point, each matched jump's time refined by aligning the two jump shapes
+    (sync/align.py); the second person's from its own jumps when it jumps with the wearer, else through the host
     receive times (device logs), else the wearer's clock is assumed (one Axis Studio session, warned)."""
     if len(trajectory) < 10:
         raise HiscError(f"{trajectory.source}: {len(trajectory)} poses, too few to find the sync jumps")
@@ -104,11 +140,17 @@ def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = 
         motion = capture.performers.get(role)
         if motion is None:
             continue
-        apexes = find_apexes(motion.mocap_time_s, motion.hips_height_m(), config.jumps)
+        height, point = performer_height(motion, role, config)
+        apexes = find_apexes(motion.mocap_time_s, height, config.jumps)
         pairs = match_apexes(lidar_apexes, apexes, config.match_tolerance_s) if apexes else []
-        clock = None
+        clock, alignments = None, []
+        if pairs and role == "wearer" and point == "sensor" and config.align_half_window_s > 0:
+            alignments = [align_jump(trajectory.times_s, heights, motion.mocap_time_s, height, a.time_s, b.time_s,
+                                     config.align_half_window_s, config.align_search_s) for a, b in pairs]
+            warnings += [f"wearer: the jump at LiDAR {al.lidar_time_s:.3f} s had too few samples to align "
+                         f"({al.samples}); its apexes' time is used" for al in alignments if not al.aligned]
         if pairs and (role == "wearer" or len(pairs) >= 2):
-            clock = fit_clock(pairs)
+            clock = fit_clock(aligned_pairs(pairs, alignments) if alignments else pairs)
             if len(pairs) == 1:
                 warnings.append(f"{role}: only one sync jump matched; the clock rate is taken as 1")
         elif role == "second" and "wearer" in out:
@@ -125,7 +167,8 @@ def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = 
             raise HiscError(f"{motion.source}: no sync jump of the {role} matches one of the LiDAR's "
                             f"(LiDAR apexes at {', '.join(f'{a.time_s:.2f}' for a in lidar_apexes)} s)")
         out[role] = PerformerSync(role, clock, apexes, pairs, motion.frames, motion.dropped_frames(),
-                                  (float(motion.mocap_time_s[0]), float(motion.mocap_time_s[-1])))
+                                  (float(motion.mocap_time_s[0]), float(motion.mocap_time_s[-1])), point, height,
+                                  alignments)
     if "wearer" not in out:
         raise HiscError(f"{capture.root}: no wearer's motion to synchronise")
     return SyncResult(lidar_apexes, trajectory.times_s, heights, out, trajectory.source, warnings)

@@ -1,5 +1,6 @@
-"""The sync figure: LiDAR height and each performer's hips height on the LiDAR clock with the detected jumps, and
-each matched jump close up with its samples and the fitted gravity parabolas."""
+"""The sync figure: LiDAR height and each performer's matched height (the wearer's skeleton's LiDAR point, the
+second person's hips) on the LiDAR clock with the detected jumps, and each matched jump close up with its samples,
+the fitted gravity parabolas and the time the jump shapes' alignment gave."""
 
 from __future__ import annotations
 
@@ -41,10 +42,10 @@ def plot_sync(result: SyncResult, capture: Capture, path: Path) -> Path:
     levels = {}
     for role, ps in result.performers.items():
         m = capture.performers[role]
-        h = m.hips_height_m()
+        h = ps.heights_m if ps.heights_m is not None else m.hips_height_m()
         levels[role] = float(np.median(h[: max(5, len(h) // 50)]))
         top.plot(ps.clock.to_lidar(m.mocap_time_s) - start, h - levels[role], color=COLOURS[role], lw=0.8,
-                 label=f"{role} hips ({ps.clock.method})")
+                 label=f"{role} {ps.point} ({ps.clock.method})")
         for a in ps.apexes:
             top.axvline(ps.clock.to_lidar(a.time_s) - start, color=COLOURS[role], ls=":", lw=0.8)
     for a in result.lidar_apexes:
@@ -52,8 +53,10 @@ def plot_sync(result: SyncResult, capture: Capture, path: Path) -> Path:
     top.set_xlabel(f"LiDAR time - {start:.3f} s")
     top.set_ylabel("height over standing (m)")
     top.legend(loc="upper center", fontsize=8, ncol=3)
-    top.set_title("sync jumps: LiDAR trajectory height and hips heights on the LiDAR clock")
-    clock = result.performers["wearer"].clock
+    top.set_title("sync jumps: LiDAR trajectory height and the suits' heights on the LiDAR clock")
+    wearer = result.performers["wearer"]
+    clock = wearer.clock
+    wearer_h = wearer.heights_m if wearer.heights_m is not None else capture.performers["wearer"].hips_height_m()
     for k, (la, ma) in enumerate(wearer_pairs):
         ax = fig.add_subplot(grid[1, k])
         t0 = la.time_s
@@ -64,10 +67,12 @@ def plot_sync(result: SyncResult, capture: Capture, path: Path) -> Path:
         m = capture.performers["wearer"]
         tl = clock.to_lidar(m.mocap_time_s)
         near = np.abs(tl - t0) < 0.6
-        ax.plot(tl[near] - t0, m.hips_height_m()[near] - levels["wearer"], ".", color="lightgrey", ms=2)
+        ax.plot(tl[near] - t0, wearer_h[near] - levels["wearer"], ".", color="lightgrey", ms=2)
         _parabola(ax, ma, t0, levels["wearer"], COLOURS["wearer"], clock)
         ax.axvline(0.0, color=COLOURS["lidar"], lw=0.8)
         ax.axvline(clock.to_lidar(ma.time_s) - t0, color=COLOURS["wearer"], lw=0.8, ls="--")
+        if k < len(wearer.alignments) and wearer.alignments[k].aligned:
+            ax.axvline(wearer.alignments[k].lidar_time_s - t0, color="black", lw=0.8, ls=":")
         ax.set_title(f"jump {k + 1}: apex {la.time_s - start:.3f} s", fontsize=9)
         ax.set_xlabel("s from the LiDAR apex")
     fig.tight_layout()
