@@ -142,7 +142,7 @@ def test_paths_follow_the_route_without_loops(capture):
     w, s = capture.wearer, capture.second
     assert distance_to_polyline(w.pelvis[:, :2], poly).max() < 0.3
     assert distance_to_polyline(s.pelvis[~beside, :2], poly).max() < 0.3
-    assert distance_to_polyline(s.pelvis[beside, :2], poly).max() < 1.1  # walking beside the wearer
+    assert distance_to_polyline(s.pelvis[beside, :2], poly).max() < 1.3  # beside the wearer, or stepped aside
     for p in (w, s):
         # 90 degree corners and turns in place, never a loop
         assert largest_turn_per_travel(p.pelvis[:, :2], 1.5) < 200, p.name
@@ -202,11 +202,6 @@ def pelvis_gap(capture) -> np.ndarray:
     return np.linalg.norm(capture.wearer.pelvis[:, :2] - capture.second.pelvis[:, :2], axis=1)
 
 
-KNOWN_MEETING = ("known defect (issue 4): the second person still comes within 0.5 m of the wearer at a corner after "
-                 "walking side by side and near the end of short captures")
-
-
-@pytest.mark.xfail(strict=True, reason=KNOWN_MEETING)
 def test_the_two_never_walk_through_each_other(capture):
     gap = pelvis_gap(capture)
     assert gap.min() >= MIN_PELVIS_GAP_M, f"pelvises {gap.min():.2f} m apart at {capture.times_s[gap.argmin()]:.2f} s"
@@ -231,8 +226,6 @@ def stairs_floor(x, y):
     return RISER_M * np.clip(np.floor((x - STAIRS_FROM_X) / TREAD_M) + 1, 0, STAIRS_RISERS)
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 4): the stride is not fitted to the treads; a stable foot "
-                   "of the second person stands 1.5 cm off a tread")
 def test_feet_land_on_the_treads_of_stairs(body):
     top_x = STAIRS_FROM_X + STAIRS_RISERS * TREAD_M + 1.5
     route = np.array([[top_x, 0.0, STAIRS_RISERS * RISER_M], [0.0, 0.0, 0.0]])
@@ -382,7 +375,6 @@ def test_no_body_inside_any_scene(name, body):
         assert gap.min() > 0.3, f"{name}: {person.name} pelvis {gap.min():.2f} m from a wall"
 
 
-@pytest.mark.xfail(strict=True, reason=KNOWN_MEETING)
 @pytest.mark.parametrize("name", SCENE_NAMES)
 def test_the_two_keep_apart_in_every_scene(name, body):
     _, motion = scene_motion(name, body)

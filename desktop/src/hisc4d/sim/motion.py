@@ -35,7 +35,7 @@ JUMP_APEXES_S = (2.0, 9.5)  # two-footed jumps of the clip used for the start an
 JUMP_HALF_WINDOW_S = 1.1
 CONTACT_HEIGHT = 0.03       # m above the ground: a sole this low and this slow is standing
 CONTACT_SPEED = 0.35        # m/s
-SWING_CLEARANCE = 0.02     # m: the least toe clearance of a swinging foot over the floor
+SWING_CLEARANCE = 0.025    # m: the least toe clearance of a swinging foot over the floor
 MAX_PIN = 0.5              # m a standing foot is held against what the blended pose wants
 JUMP_CONTACT_HEIGHT = 0.025  # m: in a jump a sole this low stands, however fast the mocap foot shuffles
 JUMP_FLICKER_S = 0.08      # shorter flights or stances of a jump clip are mocap noise
@@ -347,6 +347,8 @@ SIDE_GAP_M = 0.8            # pelvis to pelvis, walking side by side or one behi
 SIDE_RAMP = 0.15            # of the walk, moving over to the wearer's side and back
 BODY_CLEARANCE_M = 0.45     # pelvis axis to the nearest obstacle at the side
 U_TURN_DEG = 150.0          # a pivot this sharp turns back: walking beside, the second person changes sides
+KEEP_APART_M = 0.7          # root to root: closer than this the second person steps aside (pelvis sway is ~5 cm)
+STEP_ASIDE_S = 0.8          # how long stepping aside and back takes
 
 
 def _wrap(a):
@@ -885,6 +887,54 @@ def _beside_vectors(offset: np.ndarray, yaw: np.ndarray, pivoting: np.ndarray) -
     return vec
 
 
+def _step_aside_profile(need: np.ndarray, ramp: int) -> list[tuple[int, int, np.ndarray]]:
+    """Per run of frames where need (N,) > 0 (runs closer than two ramps merged): (first, end, sideways offset
+    there) holding the run's largest need throughout and easing in and out over `ramp` frames before and after,
+    so that the person moves only in the ramps, at a walking pace, and stands still aside in between."""
+    n = len(need)
+    close = maximum_filter1d(need > 1e-3, 2 * ramp + 1) if ramp else need > 1e-3
+    out = []
+    for a, b in _runs(close):
+        a0, b0 = min(a + ramp, n), max(b - ramp, 0)  # the run itself, without the merging margin
+        peak = need[a:b].max() + 0.02
+        f = np.arange(a, b)
+        profile = peak * _smoothstep((f - a + 1) / max(a0 - a, 1)) * _smoothstep((b - f) / max(b - b0, 1))
+        out.append((a, b, profile))
+    return out
+
+
+def _keep_apart(xy2: np.ndarray, xy_w: np.ndarray, yaw_w: np.ndarray, level: np.ndarray, clearance,
+                rate_hz: float) -> np.ndarray:
+    """The second person's root (N, 2) stepped aside, to the side of the wearer's heading it is on (or the side
+    with more room), wherever the scripted pair would come closer than KEEP_APART_M: when the wearer walks past
+    where it stands, or catches up at a corner (_step_aside_profile: it steps over and waits there)."""
+    out = xy2.copy()
+    ramp = int(STEP_ASIDE_S * rate_hz)
+    for _ in range(4):
+        d = out - xy_w
+        normal = np.stack([-np.sin(yaw_w), np.cos(yaw_w)], axis=1)
+        lateral = (d * normal).sum(1)
+        along = (d * np.stack([np.cos(yaw_w), np.sin(yaw_w)], axis=1)).sum(1)
+        need = np.sqrt(np.maximum(KEEP_APART_M ** 2 - along ** 2, 0.0)) - np.abs(lateral)
+        if not (need > 1e-3).any():
+            break
+        moved = out.copy()
+        for a, b, push in _step_aside_profile(need, ramp):
+            own_side = np.sign(lateral[a + int(np.argmax(need[a:b]))]) or 1.0
+            options = []
+            for side in (own_side, -own_side):
+                cand = out[a:b] + (side * push)[:, None] * normal[a:b]
+                room = (np.inf if clearance is None else
+                        min(clearance(np.c_[cand, level[a:b] + h]).min() for h in (0.3, 1.0, 1.5)))
+                options.append((room, cand))
+                if room >= BODY_CLEARANCE_M:
+                    break
+            best = options[0][1] if options[0][0] >= BODY_CLEARANCE_M else max(options, key=lambda o: o[0])[1]
+            moved[a:b] = best
+        out = moved
+    return out
+
+
 def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: float, duration_s: float, seed: int,
                    rate_hz: float = 100.0, body=None, clearance=None) -> TwoPersonMotion:
     """Both people's SMPL motion at rate_hz; route_xyz (K, 3) waypoints (the walk goes start -> route -> start).
@@ -995,6 +1045,7 @@ def script_capture(route_xyz: np.ndarray, floor_height, start_xy, start_yaw: flo
     xy2, yaw2, level2, pivot2, _ = executed(plan2, tau_second, second_start, start_yaw)
     beside_w = np.interp(t - walk_from, np.arange(len(plan.u)) / rate_hz, side_weight * side_room, left=0, right=0)
     xy2 = xy2 + _beside_vectors(beside_w, yaw2, pivot2)
+    xy2 = _keep_apart(xy2, xy_w, yaw_w, level2, clearance, rate_hz)
     second_wave = (at_fraction(0.18), at_fraction(0.18) + 2.5)
     second_script = person_script(xy2, yaw2, level2, pivot2, gaits[1], _ramp(t, *second_wave, 0.4))
 
