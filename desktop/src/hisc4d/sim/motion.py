@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import binary_closing, binary_opening, maximum_filter1d, minimum_filter1d
+from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from hisc4d.body.model_file import JOINT_NAMES, PARENTS
@@ -40,7 +41,6 @@ MAX_PIN = 0.5              # m a standing foot is held against what the blended 
 JUMP_CONTACT_HEIGHT = 0.025  # m: in a jump a sole this low stands, however fast the mocap foot shuffles
 JUMP_FLICKER_S = 0.08      # shorter flights or stances of a jump clip are mocap noise
 JUMP_CLEARANCE = 0.025     # m: a foot off the ground in a jump is this far up from its first frame (take-off)
-TOE_SUBSAMPLE = 1          # every toe vertex: a step edge under the foot can catch any one of them
 A_POSE_ARM_DROP_DEG = 45.0
 J = {name: i for i, name in enumerate(JOINT_NAMES)}
 LEGS = {"left": (J["left_hip"], J["left_knee"], J["left_ankle"]),
@@ -116,7 +116,7 @@ class ShapedBody:
     """Rest joints and the heel/toe vertices of one person's shape, for numpy kinematics of many frames."""
     betas: np.ndarray
     joints: np.ndarray                    # (24, 3) rest joints, SMPL axes
-    sole_rest: dict[str, np.ndarray]      # side -> (S, 3) rest vertices of the heel and (subsampled) toe sets
+    sole_rest: dict[str, np.ndarray]      # side -> (S, 3) rest vertices of the heel and toe sets that can be lowest
     sole_weights: dict[str, np.ndarray]   # side -> (S, Jsel) skinning weights over sole_joints
     sole_joints: dict[str, np.ndarray]    # side -> joint indices that move the sole
 
@@ -128,12 +128,24 @@ class ShapedBody:
         joints = model.j_regressor @ v_shaped
         rest, weights, sel = {}, {}, {}
         for side in SIDES:
-            idx = np.concatenate([body.regions.heel[side], body.regions.toe[side][::TOE_SUBSAMPLE]])
+            idx = _outer_sole_vertices(np.concatenate([body.regions.heel[side], body.regions.toe[side]]),
+                                       v_shaped, model.weights)
             w = model.weights[idx]
             used = np.flatnonzero(w.max(axis=0) > 1e-4)
             rest[side], sel[side] = v_shaped[idx], used
             weights[side] = w[:, used] / w[:, used].sum(axis=1, keepdims=True)
         return cls(np.asarray(betas, float), joints, rest, weights, sel)
+
+
+def _outer_sole_vertices(idx: np.ndarray, vertices: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The vertices of idx on the convex hull of their part (ankle or toes: the joint that moves them most): the
+    lowest point of a rigid part over any floor plane is one of them, at a quarter of the count."""
+    part = weights[idx].argmax(axis=1)
+    keep = []
+    for j in np.unique(part):
+        members = idx[part == j]
+        keep.append(members[ConvexHull(vertices[members]).vertices] if len(members) > 4 else members)
+    return np.sort(np.concatenate(keep))
 
 
 def forward_kinematics(local: np.ndarray, pelvis: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
