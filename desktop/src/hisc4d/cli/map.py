@@ -23,8 +23,8 @@ def add_parser(sub) -> None:
     p.add_argument("--odom", type=Path, help="use this TUM trajectory (pose at scan end, sensor clock) instead "
                    "of running hisc-odom")
     p.add_argument("--odom-bin", type=Path, help="the hisc-odom executable (default: $HISC_ODOM, build/bin)")
-    p.add_argument("--keyframe-distance", type=float, default=1.0, help="m between keyframes (default 1.0)")
-    p.add_argument("--keyframe-angle", type=float, default=10.0, help="degrees between keyframes (default 10)")
+    p.add_argument("--keyframe-distance", type=float, default=2.0, help="m between keyframes (default 2.0)")
+    p.add_argument("--keyframe-angle", type=float, default=20.0, help="degrees between keyframes (default 20)")
     p.add_argument("--voxel", type=float, default=0.05, help="map voxel in m (default 0.05)")
     p.add_argument("--sc-threshold", type=float, default=0.2, help="Scan Context distance to accept (default 0.2)")
     p.add_argument("--loop-gap", type=float, default=20.0, help="s: a loop joins places visited at least this "

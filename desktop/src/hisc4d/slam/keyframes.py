@@ -18,11 +18,12 @@ G = 9.80665
 
 @dataclass(frozen=True)
 class KeyframeParams:
-    distance_m: float = 1.0
-    angle_deg: float = 10.0
+    distance_m: float = 2.0     # 1 m: twice the time and, on the 60 s building, no better map
+    angle_deg: float = 20.0
     blind_m: float = 1.0        # nearer returns are the wearer's own body (FAST-LIO's blind radius)
     max_range_m: float = 80.0
     voxel_m: float = 0.05       # the stored cloud: one averaged point per voxel
+    deskew_block_columns: int = 32  # returns are averaged within this many columns (2.5 ms at 20 Hz) before deskew
 
 
 @dataclass
@@ -106,33 +107,72 @@ def voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
     return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
 
 
+@dataclass
+class Groups:
+    """Equal keys gathered: `order` sorts the keys, group g is order[starts[g]:starts[g] + counts[g]], and
+    inverse[i] is item i's group (groups in increasing key order, as np.unique's; three times faster than
+    np.unique with return_inverse, whose stable sort is not needed here)."""
+    order: np.ndarray
+    starts: np.ndarray
+    counts: np.ndarray
+    keys: np.ndarray
+
+    def sums(self, values: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(values[self.order], self.starts, axis=0)
+
+    @property
+    def inverse(self) -> np.ndarray:
+        out = np.empty(len(self.order), np.int64)
+        out[self.order] = np.repeat(np.arange(len(self.starts)), self.counts)
+        return out
+
+
+def group(keys: np.ndarray) -> Groups:
+    order = np.argsort(keys)
+    ordered = keys[order]
+    starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]]) if len(keys) else np.zeros(0, np.int64)
+    counts = np.diff(np.r_[starts, len(keys)])
+    return Groups(order, starts, counts, ordered[starts])
+
+
 def voxel_mean(points: np.ndarray, voxel: float, *extra: np.ndarray) -> list[np.ndarray]:
     """One averaged point per voxel (and the same average of each extra per-point array)."""
-    _, inverse, counts = np.unique(voxel_keys(points, voxel), return_inverse=True, return_counts=True)
-    out = []
-    for a in (points, *extra):
-        sums = np.stack([np.bincount(inverse, weights=a[:, k], minlength=len(counts)) for k in range(a.shape[1])],
-                        axis=1)
-        out.append(sums / counts[:, None])
-    return out
+    g = group(voxel_keys(points, voxel))
+    return [g.sums(a) / g.counts[:, None] for a in (points, *extra)]
 
 
 def deskewed_cloud(scan: Scan, traj: Trajectory, frame: np.ndarray, params: KeyframeParams) -> KeyframeCloud:
-    """The scan's returns in `frame` (world_T_frame), each column moved by the pose at its own firing time."""
+    """The scan's returns in `frame` (world_T_frame), each moved by the pose at its own firing time.
+
+    Thinned before it is deskewed: the returns are averaged per voxel in the sensor frame, within blocks of
+    `deskew_block_columns` columns (a few milliseconds of the sweep, so a voxel's returns fired at nearly one
+    time), and only the averages are moved, each by the pose at its block's mean column. Deskewing the average is
+    the average of the deskewed returns up to the motion within a block (under a millimetre walking)."""
     xyz = scan.xyz
-    rng = np.linalg.norm(xyz, axis=-1)
-    cols = np.isfinite(scan.column_times)
-    mask = (rng > params.blind_m) & (rng < params.max_range_m) & cols[None, :]
-    column_poses = np.tile(np.eye(4), (xyz.shape[1], 1, 1))
-    column_poses[cols] = invert(frame) @ traj.at(scan.column_times[cols])
-    _, c = np.nonzero(mask)
-    p = xyz[mask]
-    r, t = column_poses[c, :3, :3], column_poses[c, :3, 3]
-    points = np.einsum("nij,nj->ni", r, p) + t
-    views = t - points
-    views /= np.linalg.norm(views, axis=1, keepdims=True)
-    if len(points) == 0:
+    h, w = xyz.shape[:2]
+    col_ok = np.isfinite(scan.column_times)
+    rng2 = np.einsum("hwk,hwk->hw", xyz, xyz)
+    mask = (rng2 > params.blind_m ** 2) & (rng2 < params.max_range_m ** 2) & col_ok[None, :]
+    cols = np.nonzero(mask)[1]
+    if len(cols) == 0:
         return KeyframeCloud(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32))
+    p = np.asarray(xyz, np.float64).reshape(-1, 3)[mask.ravel()]
+    # one int64 per (voxel, column block): the sensor-frame voxel index fits in max_range / voxel per axis
+    half = int(np.ceil(params.max_range_m / params.voxel_m)) + 1
+    ijk = np.floor(p / params.voxel_m).astype(np.int64) + half
+    side = 2 * half + 1
+    blocks = -(-w // params.deskew_block_columns)
+    keys = ((ijk[:, 0] * side + ijk[:, 1]) * side + ijk[:, 2]) * blocks + cols // params.deskew_block_columns
+    g = group(keys)
+    means = g.sums(np.column_stack([p, cols])) / g.counts[:, None]
+    col = np.clip(np.rint(means[:, 3]).astype(np.int64), 0, w - 1)
+    used = np.unique(col)
+    column_poses = np.zeros((w, 4, 4))
+    column_poses[used] = invert(frame) @ traj.at(scan.column_times[used])
+    r, t = column_poses[col, :3, :3], column_poses[col, :3, 3]
+    points = np.einsum("nij,nj->ni", r, means[:, :3]) + t
+    views = t - points
+    views /= np.maximum(np.linalg.norm(views, axis=1, keepdims=True), 1e-9)
     points, views = voxel_mean(points, params.voxel_m, views)
     views /= np.maximum(np.linalg.norm(views, axis=1, keepdims=True), 1e-9)
     return KeyframeCloud(points.astype(np.float32), views.astype(np.float32))

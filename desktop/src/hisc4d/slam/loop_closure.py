@@ -1,6 +1,11 @@
 """Loop verification: a Scan Context candidate becomes a loop edge only when point-to-plane ICP (Open3D) aligns the
 query keyframe's cloud to the stacked clouds around its match, coarse to fine, with enough inliers at a small
-residual."""
+residual.
+
+Cost: each Open3D ICP call builds a k-d tree of its target, which is most of a check's time; so there are two
+stages, and the information matrix comes from the last stage's correspondences instead of another tree.
+(Thinning the stacked target again would be cheaper but changes what the inlier RMSE threshold means: the
+residual is a point-to-point distance, larger on a sparser target.)"""
 
 from __future__ import annotations
 
@@ -19,11 +24,16 @@ reg = o3d.pipelines.registration
 class LoopParams:
     neighbours: int = 3            # keyframes either side of the match stacked as the target
     voxel_m: float = 0.25          # registration resolution
-    stages_m: tuple = (2.0, 0.8, 0.3)  # max correspondence distance of each ICP stage
-    iterations: int = 15           # per stage
+    stages_m: tuple = (1.0, 0.3)   # max correspondence distance of each ICP stage
+    iterations: int = 10           # per stage
     min_fitness: float = 0.6       # inlier fraction at the last stage
     max_rmse_m: float = 0.1        # inlier RMSE at the last stage
     query_gap: int = 3             # after a loop at keyframe q, the next is looked for from q + query_gap
+    # a loop may differ from the odometry's relative pose by this much plus so much per metre walked between
+    max_offset_m: float = 3.0
+    offset_per_m: float = 0.05
+    max_yaw_offset_deg: float = 15.0
+    yaw_offset_per_m_deg: float = 0.2
 
 
 @dataclass
@@ -72,6 +82,19 @@ def stacked_target(clouds: list[RegistrationCloud], levels: np.ndarray, centre: 
     return target
 
 
+def information_matrix(target: o3d.geometry.PointCloud, correspondences: np.ndarray) -> np.ndarray:
+    """Open3D's point-cloud information matrix (as get_information_matrix_from_point_clouds) from the
+    correspondences an ICP already found: sum over matched target points q of G^T G, G = [[q]x^T | I]."""
+    q = np.asarray(target.points)[np.asarray(correspondences, np.int64).reshape(-1, 2)[:, 1]]
+    g = np.zeros((len(q), 3, 6))
+    x, y, z = q[:, 0], q[:, 1], q[:, 2]
+    g[:, 0, 1], g[:, 0, 2] = z, -y
+    g[:, 1, 0], g[:, 1, 2] = -z, x
+    g[:, 2, 0], g[:, 2, 1] = y, -x
+    g[:, 0, 3] = g[:, 1, 4] = g[:, 2, 5] = 1.0
+    return np.einsum("nki,nkj->ij", g, g)
+
+
 def yaw_matrix(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     out = np.eye(4)
@@ -79,32 +102,56 @@ def yaw_matrix(yaw: float) -> np.ndarray:
     return out
 
 
-def verify(candidate: LoopCandidate, clouds: list[RegistrationCloud], levels: np.ndarray,
-           p: LoopParams = LoopParams()) -> Loop:
-    """ICP of the query keyframe (its own cloud) against the match's stacked neighbourhood, started from the
-    Scan Context yaw with the two keyframes' origins together."""
-    source = to_o3d(clouds[candidate.query])
-    target = stacked_target(clouds, levels, candidate.match, p.neighbours)
-    T = yaw_matrix(candidate.yaw_rad)
+def yaw_deg(T: np.ndarray) -> float:
+    return float(np.degrees(np.arctan2(T[1, 0], T[0, 0])))
+
+
+def _icp(source, target, T: np.ndarray, p: LoopParams):
     result = None
     for dist in p.stages_m:
         result = reg.registration_icp(source, target, dist, T, reg.TransformationEstimationPointToPlane(),
                                       reg.ICPConvergenceCriteria(max_iteration=p.iterations))
         T = result.transformation
-    info = reg.get_information_matrix_from_point_clouds(source, target, p.stages_m[-1], T)
-    ok = result.fitness >= p.min_fitness and result.inlier_rmse <= p.max_rmse_m
+    return result, np.asarray(T)
+
+
+def verify(candidate: LoopCandidate, clouds: list[RegistrationCloud], levels: np.ndarray,
+           p: LoopParams = LoopParams(), path_m: float = 0.0) -> Loop:
+    """ICP of the query keyframe (its own cloud) against the match's stacked neighbourhood, started from the
+    odometry's relative pose, and when that fails from the Scan Context yaw with the two keyframes' origins
+    together. Accepted with enough inliers at a small residual, and only where the result differs from the
+    odometry by what its drift over the `path_m` walked between the two could explain: a corridor looks the same
+    turned round, and a 180 degree alignment there fits as well as the true one."""
+    source = to_o3d(clouds[candidate.query])
+    target = stacked_target(clouds, levels, candidate.match, p.neighbours)
+    odometry = invert(levels[candidate.match]) @ levels[candidate.query]
+    max_offset = p.max_offset_m + p.offset_per_m * path_m
+    max_yaw = p.max_yaw_offset_deg + p.yaw_offset_per_m_deg * path_m
+    best = None
+    for start in (odometry, yaw_matrix(candidate.yaw_rad)):
+        result, T = _icp(source, target, start, p)
+        off = invert(odometry) @ T
+        near = np.linalg.norm(off[:3, 3]) <= max_offset and abs(yaw_deg(off)) <= max_yaw
+        ok = result.fitness >= p.min_fitness and result.inlier_rmse <= p.max_rmse_m and near
+        if best is None or (ok, result.fitness) > (best[0], best[1].fitness):
+            best = (ok, result, T)
+        if ok:
+            break
+    ok, result, T = best
+    info = information_matrix(target, np.asarray(result.correspondence_set))
     return Loop(candidate.query, candidate.match, candidate.distance, float(result.fitness),
-                float(result.inlier_rmse), np.asarray(T), np.asarray(info), bool(ok))
+                float(result.inlier_rmse), T, info, bool(ok))
 
 
 def verify_all(candidates: list[LoopCandidate], clouds: list[RegistrationCloud], levels: np.ndarray,
                p: LoopParams = LoopParams(), progress=None) -> list[Loop]:
     """Verifies candidates in query order; the keyframes right after an accepted loop are skipped (their loops
     would say the same)."""
+    path = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(levels[:, :3, 3], axis=0), axis=1))]
     loops, next_query = [], -1
     for c in sorted(candidates, key=lambda c: c.query):
         if c.query >= next_query:
-            lp = verify(c, clouds, levels, p)
+            lp = verify(c, clouds, levels, p, float(path[c.query] - path[c.match]))
             loops.append(lp)
             if lp.accepted:
                 next_query = c.query + p.query_gap

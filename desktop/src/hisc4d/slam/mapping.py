@@ -2,8 +2,10 @@
 
 Map: every keyframe's deskewed cloud placed by its optimised level frame, one averaged point per voxel; a voxel
 seen from fewer than `min_keyframes` keyframes is dropped (people walking through leave such one-off traces).
-Normals point towards the sensors that saw each voxel (the average view direction), so the Poisson surface
-(Open3D) has its outside where the sensor was; its low-density and far-from-map parts are trimmed.
+Normals are estimated on the map thinned to the mesh's voxel (the surface's scale; a quarter of the points, and
+most of the map's cost) and every map point takes its thinned voxel's; they point towards the sensors that saw
+each voxel (the average view direction), so the Poisson surface (Open3D) has its outside where the sensor was;
+its low-density and far-from-map parts are trimmed.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from hisc4d.slam.keyframes import KeyframeCloud, voxel_keys
+from hisc4d.slam.keyframes import KeyframeCloud, group, voxel_keys
 from hisc4d.slam.trajectory import transform_points
 
 
@@ -22,7 +24,7 @@ from hisc4d.slam.trajectory import transform_points
 class MapParams:
     voxel_m: float = 0.05
     min_keyframes: int = 2
-    normal_radius_m: float = 0.2
+    normal_radius_m: float = 0.3      # on the map thinned to mesh_voxel_m
     poisson_depth: int = 9
     mesh_voxel_m: float = 0.1         # the map is thinned to this for the surface fit
     density_quantile: float = 0.02
@@ -45,24 +47,22 @@ def build_map(clouds: list[KeyframeCloud], poses: np.ndarray, p: MapParams = Map
         pts.append(w)
         views.append(cloud.views.astype(np.float64) @ pose[:3, :3].T)
         keys.append(k)
-        kf_keys.append(np.unique(k))
+        kf_keys.append(group(k).keys)
     if not pts:
         return GlobalMap(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64))
     pts, views, keys = np.vstack(pts), np.vstack(views), np.concatenate(keys)
-    uniq, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
-    seen_keys, seen = np.unique(np.concatenate(kf_keys), return_counts=True)
-    seen_by = seen[np.searchsorted(seen_keys, uniq)]
-
-    def mean(a: np.ndarray) -> np.ndarray:
-        return np.stack([np.bincount(inverse, weights=a[:, i], minlength=len(uniq)) for i in range(3)], 1)
-
-    centres = mean(pts) / counts[:, None]
-    view = mean(views)
+    voxels = group(keys)
+    seen = group(np.concatenate(kf_keys))
+    seen_by = seen.counts[np.searchsorted(seen.keys, voxels.keys)]
+    centres = voxels.sums(pts) / voxels.counts[:, None]
+    view = voxels.sums(views)
     keep = seen_by >= p.min_keyframes
     centres, view, seen_by = centres[keep], view[keep], seen_by[keep]
     view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-9)
-    normals = oriented_normals(centres, view, p.normal_radius_m)
-    return GlobalMap(centres, normals, seen_by)
+    coarse = group(voxel_keys(centres, p.mesh_voxel_m))
+    thin_normals = oriented_normals(coarse.sums(centres) / coarse.counts[:, None], coarse.sums(view),
+                                    p.normal_radius_m)
+    return GlobalMap(centres, thin_normals[coarse.inverse], seen_by)
 
 
 def oriented_normals(points: np.ndarray, views: np.ndarray, radius: float) -> np.ndarray:

@@ -183,7 +183,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         return reg_clouds
 
     if fresh("loops.json"):
-        candidates = loop_candidates(keys.descriptors, keys.times, params.scan_context)
+        candidates = loop_candidates(keys.descriptors, keys.times, params.scan_context, keys.levels[:, :3, 3])
         with tqdm(total=len(candidates), desc="loop checks", unit="pair", disable=not progress or None,
                   leave=False) as bar:
             loops = verify_all(candidates, registration_clouds(), keys.levels, params.loops, bar.update)

@@ -23,6 +23,10 @@ class ScanContextParams:
     candidates: int = 10        # ring-key neighbours compared by the full distance
     exclude_recent_s: float = 20.0  # a loop joins places visited this long apart, at least
     threshold: float = 0.2      # accept a pair below this distance
+    # with the keyframes' odometry positions, a pair farther apart than this plus `offset_per_m` of the path walked
+    # between them is no candidate: a repetitive building has look-alike places tens of metres apart
+    max_offset_m: float = 3.0
+    offset_per_m: float = 0.05
 
 
 def descriptor(points: np.ndarray, p: ScanContextParams = ScanContextParams()) -> np.ndarray:
@@ -53,9 +57,9 @@ def distance(query: np.ndarray, candidate: np.ndarray) -> tuple[float, int]:
     and candidate rolled by k; returns (distance, k). The query's heading is the candidate's plus
     k * 360 / sectors degrees."""
     sectors = query.shape[1]
-    shifted = np.stack([np.roll(candidate, -k, axis=1) for k in range(sectors)])  # (K, rings, sectors)
-    dots = np.einsum("rs,krs->ks", query, shifted)
-    norms = np.linalg.norm(query, axis=0)[None, :] * np.linalg.norm(shifted, axis=1)
+    roll = (np.arange(sectors)[None, :] + np.arange(sectors)[:, None]) % sectors  # [k, s]: column s rolled by -k
+    dots = np.einsum("rs,rks->ks", query, candidate[:, roll])
+    norms = np.linalg.norm(query, axis=0)[None, :] * np.linalg.norm(candidate, axis=0)[roll]
     valid = norms > 0
     cos = np.where(valid, dots / np.where(valid, norms, 1.0), 0.0)
     count = valid.sum(axis=1)
@@ -72,13 +76,16 @@ class LoopCandidate:
     yaw_rad: float  # heading of query minus heading of match
 
 
-def loop_candidates(descs: np.ndarray, times: np.ndarray, p: ScanContextParams = ScanContextParams()
-                    ) -> list[LoopCandidate]:
+def loop_candidates(descs: np.ndarray, times: np.ndarray, p: ScanContextParams = ScanContextParams(),
+                    positions: np.ndarray | None = None) -> list[LoopCandidate]:
     """For each keyframe, its best earlier place at least `exclude_recent_s` before it, where the distance is
-    below the threshold. descs (N, rings, sectors), times (N,)."""
+    below the threshold. descs (N, rings, sectors), times (N,); positions (N, 3), the odometry's, when given
+    keep out places farther than the drift since then could explain."""
     n = len(descs)
     if n < 2:
         return []
+    if positions is not None:
+        path = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(positions, axis=0), axis=1))]
     keys = np.stack([ring_key(d) for d in descs])
     tree = cKDTree(keys)
     out = []
@@ -90,6 +97,9 @@ def loop_candidates(descs: np.ndarray, times: np.ndarray, p: ScanContextParams =
         _, idx = tree.query(keys[q], k=k)
         idx = [int(i) for i in np.atleast_1d(idx) if i < n and times[i] < times[q] - p.exclude_recent_s]
         idx = idx[: p.candidates]
+        if positions is not None:
+            idx = [m for m in idx if np.linalg.norm(positions[q] - positions[m])
+                   <= p.max_offset_m + p.offset_per_m * (path[q] - path[m])]
         best = None
         for m in idx:
             d, shift = distance(descs[q], descs[m])
