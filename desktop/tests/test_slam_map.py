@@ -1,4 +1,5 @@
-"""`hisc4d map` on a short simulated capture (the walk ends where it started).
+"""`hisc4d map` on simulated captures whose walks end where they started: the tests' shared 20 s gym capture and a
+40 s building walk for the loop closure.
 
 The front end here is a STAND-IN: the simulator's true trajectory, exact or corrupted by odometry-like drift
 (`hisc4d.slam.evaluation.drifted_trajectory`), both expressed in the first scan's tilted frame as an odometry's
@@ -87,23 +88,36 @@ def test_a_rerun_starts_from_the_cache(exact_run, capture):
     assert before == after
 
 
-@pytest.mark.xfail(strict=True, reason="known (issue 7): on the current 20 s gym walk the stand-in drift ends only "
-                   "1 cm from the start, below the 0.1 m the test needs to show a loop closure; needs a longer walk")
-def test_loop_closure_lowers_the_drift_of_a_walk_back_to_its_start(capture, truth, tmp_path):
-    """In this one hall the way back is 0.24-0.31 from the start in Scan Context distance: the threshold is
-    loosened to 0.3 and ICP keeps the wrong pairs out."""
+@pytest.fixture(scope="module")
+def loop_capture() -> Path:
+    """A 40 s walk through the building, 25 m out and back to where it started (made once, hisc4d.sim.cache)."""
+    from hisc4d.sim.cache import simulated_capture
+
+    return simulated_capture("building", 40.0, 0)
+
+
+def test_loop_closure_lowers_the_drift_of_a_walk_back_to_its_start(loop_capture, tmp_path):
+    """A stand-in front end whose heading drifts 0.3 degrees a metre ends 0.67 m from the start; the loops at the
+    way back must be the true places (the building's look-alike places and a corridor turned round are not) and
+    the pose graph must take most of the drift out."""
+    truth = ground_truth_trajectory(loop_capture / "gt.npz")
     drifted = drifted_trajectory(truth, seed=1, yaw_deg_per_m=0.3, scale_error=0.02)
     out = tmp_path / "out"
-    assert main(["map", str(capture), "-o", str(out), "--odom", str(odometry_file(tmp_path, drifted, "odom.txt")),
-                 "--loop-gap", "8", "--sc-threshold", "0.3", "--no-mesh", "--no-progress"]) == 0
-    loops = json.loads((out / "loops.json").read_text())
-    assert any(lp["accepted"] for lp in loops)
-    level = np.load(out / "keyframes.npz")["levelling"]
-    before = trajectory_errors(read_tum(out / "traj_odom.txt").transformed(level), truth)
+    assert main(["map", str(loop_capture), "-o", str(out), "--odom", str(odometry_file(tmp_path, drifted, "odom.txt")),
+                 "--no-mesh", "--no-progress"]) == 0
+    loops = [lp for lp in json.loads((out / "loops.json").read_text()) if lp["accepted"]]
+    assert loops
+    keys = np.load(out / "keyframes.npz")
+    true_levels = np.array([level_frame(g) for g in truth.at(keys["times"])])
+    for lp in loops:
+        error = invert(invert(true_levels[lp["match"]]) @ true_levels[lp["query"]]) @ np.array(lp["match_T_query"])
+        assert np.linalg.norm(error[:3, 3]) < 0.1
+        assert np.degrees(np.arccos(np.clip((np.trace(error[:3, :3]) - 1) / 2, -1, 1))) < 2.0
+    before = trajectory_errors(read_tum(out / "traj_odom.txt").transformed(keys["levelling"]), truth)
     after = trajectory_errors(read_tum(out / "traj_slam.txt"), truth)
-    assert before.start_to_end_m > 0.1
-    assert after.start_to_end_m < 0.5 * before.start_to_end_m
-    assert after.ate_rmse_m < before.ate_rmse_m
+    assert before.start_to_end_m > 0.5
+    assert after.start_to_end_m < 0.2 * before.start_to_end_m
+    assert after.ate_rmse_m < 0.6 * before.ate_rmse_m
 
 
 def test_bad_inputs_give_one_line(capture, tmp_path, capsys):

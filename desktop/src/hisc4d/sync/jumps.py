@@ -3,10 +3,11 @@ time by a least-squares parabola with gravity fixed, h(t) = h0 - g/2 (t - tp)^2,
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
+from scipy.signal import PeakPropertyWarning, find_peaks
 
 GRAVITY = 9.80665  # m/s^2
 
@@ -84,8 +85,11 @@ def find_apexes(times: np.ndarray, heights: np.ndarray, params: JumpParams = Jum
         return []
     grid, h = _uniform(times, heights, params.grid_hz)
     hz = params.grid_hz
-    peaks, props = find_peaks(h, prominence=params.min_prominence_m, wlen=max(3, int(params.window_s * hz)),
-                              width=(None, params.max_width_s * hz), distance=max(1, int(params.min_separation_s * hz)))
+    with warnings.catch_warnings():  # flat stretches are peaks of prominence 0, which the threshold drops anyway
+        warnings.simplefilter("ignore", PeakPropertyWarning)
+        peaks, props = find_peaks(h, prominence=params.min_prominence_m, wlen=max(3, int(params.window_s * hz)),
+                                  width=(None, params.max_width_s * hz),
+                                  distance=max(1, int(params.min_separation_s * hz)))
     out = []
     for p, prom in zip(peaks, props["prominences"]):
         # the highest real sample near the grid peak, then its contiguous run of flight samples
