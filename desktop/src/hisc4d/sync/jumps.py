@@ -7,7 +7,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import PeakPropertyWarning, find_peaks
+from scipy.signal import find_peaks
 
 GRAVITY = 9.80665  # m/s^2
 
@@ -86,7 +86,7 @@ def find_apexes(times: np.ndarray, heights: np.ndarray, params: JumpParams = Jum
     grid, h = _uniform(times, heights, params.grid_hz)
     hz = params.grid_hz
     with warnings.catch_warnings():  # flat stretches are peaks of prominence 0, which the threshold drops anyway
-        warnings.simplefilter("ignore", PeakPropertyWarning)
+        warnings.filterwarnings("ignore", message="some peaks have a (prominence|width) of 0")
         peaks, props = find_peaks(h, prominence=params.min_prominence_m, wlen=max(3, int(params.window_s * hz)),
                                   width=(None, params.max_width_s * hz),
                                   distance=max(1, int(params.min_separation_s * hz)))
