@@ -38,26 +38,34 @@ class GlobalMap:
     seen_by: np.ndarray  # (N,) keyframes that saw each voxel
 
 
-def build_map(clouds: list[KeyframeCloud], poses: np.ndarray, p: MapParams = MapParams()) -> GlobalMap:
-    """Voxel-averaged union of the keyframe clouds (each in its level frame) placed at world_T_level `poses`."""
-    pts, views, keys, kf_keys = [], [], [], []
-    for cloud, pose in zip(clouds, poses):
-        w = transform_points(pose, cloud.points.astype(np.float64))
-        k = voxel_keys(w, p.voxel_m)
-        pts.append(w)
-        views.append(cloud.views.astype(np.float64) @ pose[:3, :3].T)
-        keys.append(k)
-        kf_keys.append(group(k).keys)
-    if not pts:
+def _voxel_rows(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows summed per key: (sorted unique keys, their summed rows)."""
+    g = group(keys)
+    return g.keys, g.sums(rows)
+
+
+def build_map(clouds: list[KeyframeCloud], poses: np.ndarray, p: MapParams = MapParams(),
+              chunk: int = 100) -> GlobalMap:
+    """Voxel-averaged union of the keyframe clouds (each in its level frame) placed at world_T_level `poses`.
+
+    Summed a chunk of keyframes at a time into per-voxel rows (point sum, view sum, returns, keyframes), so a long
+    capture never holds all its placed points at once."""
+    keys, rows = np.zeros(0, np.int64), np.zeros((0, 8))
+    for a in range(0, len(clouds), chunk):
+        part_keys, part_rows = [], []
+        for cloud, pose in zip(clouds[a:a + chunk], poses[a:a + chunk]):
+            w = transform_points(pose, cloud.points.astype(np.float64))
+            v = cloud.views.astype(np.float64) @ pose[:3, :3].T
+            k, r = _voxel_rows(voxel_keys(w, p.voxel_m), np.column_stack([w, v, np.ones(len(w))]))
+            part_keys.append(k)
+            part_rows.append(np.column_stack([r, np.ones(len(k))]))  # the keyframe saw each of its voxels once
+        keys, rows = _voxel_rows(np.concatenate([keys, *part_keys]), np.vstack([rows, *part_rows]))
+    if not len(keys):
         return GlobalMap(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64))
-    pts, views, keys = np.vstack(pts), np.vstack(views), np.concatenate(keys)
-    voxels = group(keys)
-    seen = group(np.concatenate(kf_keys))
-    seen_by = seen.counts[np.searchsorted(seen.keys, voxels.keys)]
-    centres = voxels.sums(pts) / voxels.counts[:, None]
-    view = voxels.sums(views)
+    seen_by = rows[:, 7].astype(np.int64)
     keep = seen_by >= p.min_keyframes
-    centres, view, seen_by = centres[keep], view[keep], seen_by[keep]
+    centres = rows[keep, :3] / rows[keep, 6:7]
+    view, seen_by = rows[keep, 3:6], seen_by[keep]
     view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-9)
     coarse = group(voxel_keys(centres, p.mesh_voxel_m))
     thin_normals = oriented_normals(coarse.sums(centres) / coarse.counts[:, None], coarse.sums(view),
