@@ -200,6 +200,8 @@ def route_prefix(points: np.ndarray, length_m: float) -> np.ndarray:
     return np.vstack([out, out[-2::-1]])
 
 
+FLOOR_QUERY_CHUNK = 1 << 20
+
 def scene_floor(scene: Scene):
     """floor_under(x, y, near_z=None) -> the scene's floor height, for script_capture."""
     route_tree = cKDTree(scene.route.points[:, :2])
@@ -209,8 +211,12 @@ def scene_floor(scene: Scene):
         # The storey under a point: the one the walker is on (near_z), else the nearest route point's.
         z = np.ravel(near_z) if near_z is not None else scene.route.points[route_tree.query(xy)[1], 2]
         z = np.broadcast_to(z, (len(xy),))
-        h = floor_height(scene, np.column_stack([xy, z]))
-        return np.where(np.isnan(h), z, h)  # off the floor (under furniture, past a wall): the route's level
+        out = np.empty(len(xy))
+        for a in range(0, len(xy), FLOOR_QUERY_CHUNK):  # the soles of a long capture are tens of millions
+            b = a + FLOOR_QUERY_CHUNK
+            h = floor_height(scene, np.column_stack([xy[a:b], z[a:b]]))
+            out[a:b] = np.where(np.isnan(h), z[a:b], h)  # off the floor (under furniture, past a wall): the level
+        return out
 
     return floor_under
 

@@ -37,7 +37,7 @@ JUMP_HALF_WINDOW_S = 1.1
 CONTACT_HEIGHT = 0.03       # m above the ground: a sole this low and this slow is standing
 CONTACT_SPEED = 0.35        # m/s
 SWING_CLEARANCE = 0.025    # m: the least toe clearance of a swinging foot over the floor
-MAX_PIN = 0.5              # m a standing foot is held against what the blended pose wants
+MAX_PIN = 0.65             # m a standing foot is held against what the blended pose wants
 JUMP_CONTACT_HEIGHT = 0.025  # m: in a jump a sole this low stands, however fast the mocap foot shuffles
 JUMP_FLICKER_S = 0.08      # shorter flights or stances of a jump clip are mocap noise
 JUMP_CLEARANCE = 0.025     # m: a foot off the ground in a jump is this far up from its first frame (take-off)
@@ -359,7 +359,8 @@ SIDE_GAP_M = 0.8            # pelvis to pelvis, walking side by side or one behi
 SIDE_RAMP = 0.15            # of the walk, moving over to the wearer's side and back
 BODY_CLEARANCE_M = 0.45     # pelvis axis to the nearest obstacle at the side
 U_TURN_DEG = 150.0          # a pivot this sharp turns back: walking beside, the second person changes sides
-KEEP_APART_M = 0.7          # root to root: closer than this the second person steps aside (pelvis sway is ~5 cm)
+KEEP_APART_M = 0.7          # root to root: the second person steps aside to this (pelvis sway is ~5 cm) ...
+STEP_ASIDE_AT_M = 0.6       # ... when the pair would come closer than this (nobody shuffles a few cm aside)
 STEP_ASIDE_S = 0.8          # how long stepping aside and back takes
 
 
@@ -899,12 +900,12 @@ def _beside_vectors(offset: np.ndarray, yaw: np.ndarray, pivoting: np.ndarray) -
     return vec
 
 
-def _step_aside_profile(need: np.ndarray, ramp: int) -> list[tuple[int, int, np.ndarray]]:
-    """Per run of frames where need (N,) > 0 (runs closer than two ramps merged): (first, end, sideways offset
-    there) holding the run's largest need throughout and easing in and out over `ramp` frames before and after,
-    so that the person moves only in the ramps, at a walking pace, and stands still aside in between."""
+def _step_aside_profile(need: np.ndarray, close: np.ndarray, ramp: int) -> list[tuple[int, int, np.ndarray]]:
+    """Per run of `close` frames (N,) (runs closer than two ramps merged): (first, end, sideways offset there)
+    holding the run's largest need (N,) throughout and easing in and out over `ramp` frames before and after, so
+    that the person moves only in the ramps, at a walking pace, and stands still aside in between."""
     n = len(need)
-    close = maximum_filter1d(need > 1e-3, 2 * ramp + 1) if ramp else need > 1e-3
+    close = maximum_filter1d(close, 2 * ramp + 1) if ramp else close
     out = []
     for a, b in _runs(close):
         a0, b0 = min(a + ramp, n), max(b - ramp, 0)  # the run itself, without the merging margin
@@ -917,22 +918,28 @@ def _step_aside_profile(need: np.ndarray, ramp: int) -> list[tuple[int, int, np.
 
 def _keep_apart(xy2: np.ndarray, xy_w: np.ndarray, yaw_w: np.ndarray, level: np.ndarray, clearance,
                 rate_hz: float) -> np.ndarray:
-    """The second person's root (N, 2) stepped aside, to the side of the wearer's heading it is on (or the side
-    with more room), wherever the scripted pair would come closer than KEEP_APART_M: when the wearer walks past
-    where it stands, or catches up at a corner (_step_aside_profile: it steps over and waits there)."""
+    """The second person's root (N, 2) stepped aside, to the side of the wearer's (smoothed) heading it is on at
+    the closest moment (or the side with more room), to KEEP_APART_M, wherever the scripted pair would come closer
+    than STEP_ASIDE_AT_M: when the wearer walks past where it stands, or catches up at a corner
+    (_step_aside_profile: it steps over and waits there)."""
     out = xy2.copy()
     ramp = int(STEP_ASIDE_S * rate_hz)
+    # the wearer's heading over the time of a step aside: a corner turned meanwhile does not swing the step about
+    heading = np.stack([_moving_average(np.cos(yaw_w), 2 * ramp), _moving_average(np.sin(yaw_w), 2 * ramp)], axis=1)
+    heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9)
+    normal = np.stack([-heading[:, 1], heading[:, 0]], axis=1)
     for _ in range(4):
         d = out - xy_w
-        normal = np.stack([-np.sin(yaw_w), np.cos(yaw_w)], axis=1)
         lateral = (d * normal).sum(1)
-        along = (d * np.stack([np.cos(yaw_w), np.sin(yaw_w)], axis=1)).sum(1)
+        along = (d * heading).sum(1)
         need = np.sqrt(np.maximum(KEEP_APART_M ** 2 - along ** 2, 0.0)) - np.abs(lateral)
-        if not (need > 1e-3).any():
+        close = np.hypot(along, lateral) < STEP_ASIDE_AT_M
+        if not close.any():
             break
         moved = out.copy()
-        for a, b, push in _step_aside_profile(need, ramp):
-            own_side = np.sign(lateral[a + int(np.argmax(need[a:b]))]) or 1.0
+        for a, b, push in _step_aside_profile(need, close, ramp):
+            worst = a + int(np.argmax(need[a:b]))
+            own_side = np.sign(lateral[worst]) or 1.0
             options = []
             for side in (own_side, -own_side):
                 cand = out[a:b] + (side * push)[:, None] * normal[a:b]
