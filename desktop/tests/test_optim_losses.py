@@ -144,6 +144,13 @@ def test_scene_collision_pushes_a_vertex_out_of_the_floor(floor):
     assert (v.grad[0, 1] == 0).all()
 
 
+def test_scene_collision_of_the_vertices_near_the_scene_equals_the_whole_sum(floor):
+    v = leaf([[[0.1, 0.2, -0.01], [0.3, 0.1, 0.5]], [[0.1, 0.2, -0.03], [0.3, 0.1, 0.6]]])
+    whole = scene.scene_collision(floor.signed_distance(v))
+    near = scene.scene_collision(floor.signed_distance(v[:, 0]), frames=2)  # only the vertices by the floor
+    assert whole.item() == pytest.approx(0.02, abs=1e-5) and near.item() == pytest.approx(whole.item(), abs=1e-7)
+
+
 def test_foot_contact_pulls_the_stable_foot_down(floor):
     left = leaf(np.array([[[0.1, 0.1, 0.03], [0.15, 0.1, 0.03]]] * 3))
     right = leaf(np.array([[[0.1, 0.4, 0.2], [0.15, 0.4, 0.2]]] * 3))

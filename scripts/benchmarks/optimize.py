@@ -1,4 +1,5 @@
-"""The full three-stage optimization of both people over 7,725 frames (the paper's S4) on a synthetic problem.
+"""The full three-stage optimization of both people over 7,725 frames (the paper's S4) on a synthetic problem, or
+(`--from-output OUT`) on a `hisc4d refine` output folder's inputs, timed per window in CPU seconds and extrapolated.
 
 The problem is `hisc4d.optim.synthetic.make_problem`: the simulator's two walkers on a flat floor, the wearer's
 LiDAR on its head, the second person's points ray cast from it, inertial-suit errors on the initial motion. The
@@ -9,6 +10,8 @@ error against the truth before and after.
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import resource
 import tempfile
 import time
@@ -25,6 +28,49 @@ def peak_rss_gib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
 
 
+def from_output(args, body, config, device) -> None:
+    """Both people of a refiner output folder, windows timed in process CPU seconds (the machine is shared: its wall
+    clock says little), the 7,725-frame figure extrapolated from the per-frame cost."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from hisc4d.optim.from_output import person_inputs, read_scene
+    from hisc4d.slam.trajectory import Trajectory as Poses
+    from hisc4d.capture.trajectory import read_tum
+
+    out = Path(args.from_output)
+    traj = read_tum(out / "lidar_trajectory.tum")
+    times = np.load(out / "wearer_at_lidar.npz")["lidar_time_s"]
+    people, _, _ = person_inputs(out, Poses(traj.times_s, traj.matrices()).at(times))
+    if args.frames_limit:
+        from dataclasses import replace
+        cut = lambda a: None if a is None else a[: args.frames_limit]
+        people = [replace(p, pose=p.pose[: args.frames_limit], trans=p.trans[: args.frames_limit],
+                          imu_body_pose=cut(p.imu_body_pose), lidar_T=cut(p.lidar_T), points=cut(p.points),
+                          viewer_T=cut(p.viewer_T)) for p in people]
+    scene = read_scene(out)
+    c0, t0 = time.process_time(), time.perf_counter()
+    field = build_scene_field(scene, people, config, device)
+    c_field = time.process_time() - c0
+    print(f"scene field: {field.fine_blocks} fine blocks, {c_field:.1f} CPU s, {time.perf_counter() - t0:.1f} wall s")
+    per_frame = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for person in people:
+            c0, t0 = time.process_time(), time.perf_counter()
+            optimize([person], scene, config, out_dir=tmp, body=body, device=device, field=field, progress=False)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+            per_frame[person.name] = cpu / len(person.pose)
+            print(f"  {person.name:7s} {len(person.pose)} frames: {cpu:7.1f} CPU s ({wall:.1f} wall s), "
+                  f"{1e3 * per_frame[person.name]:.1f} CPU ms a frame, load average {os.getloadavg()[0]:.1f}",
+                  flush=True)
+    total = sum(per_frame.values()) * args.frames + c_field * args.frames / max(len(people[0].pose), 1)
+    windows = math.ceil((args.frames - config.fixed_boundary_frames) / (config.window - config.fixed_boundary_frames))
+    print(f"extrapolated to {args.frames} frames of both people ({windows} windows each): {total:.0f} CPU s = "
+          f"{total / 60:.1f} CPU min (goal <= 15 min); threads {torch.get_num_threads()}, device {device}")
+    print(f"  peak resident memory: {peak_rss_gib():.2f} GiB")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=7725)
@@ -33,11 +79,17 @@ def main() -> None:
     ap.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", default=None, help="settings JSON (default: the package's)")
+    ap.add_argument("--from-output", metavar="OUT", help="time the windows of a `hisc4d refine` output folder's "
+                    "inputs and extrapolate to --frames")
+    ap.add_argument("--frames-limit", type=int, default=0, help="with --from-output: only the first N frames")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     device = torch.device(args.device) if args.device else default_device()
     body = BodyModel.load()
     config = load_config(args.config)
+    if args.from_output:
+        from_output(args, body, config, device)
+        return
 
     t0 = time.perf_counter()
     problem = make_problem(args.frames / args.rate, seed=args.seed, rate_hz=args.rate, body=body, config=config)

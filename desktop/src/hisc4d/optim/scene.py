@@ -18,9 +18,11 @@ def foot_contact(left_distance: torch.Tensor, right_distance: torch.Tensor, stab
     return total / left_distance.shape[0]
 
 
-def scene_collision(signed_distance: torch.Tensor) -> torch.Tensor:
+def scene_collision(signed_distance: torch.Tensor, frames: int | None = None) -> torch.Tensor:
     """L_coll = 1/k sum_{i=1}^{k} sum_{v in M_i} max(0, (S_v - v) . n_{S_v})
 
     S_v the closest scene point to vertex v, n_{S_v} the scene's unit normal there; (S_v - v) . n_{S_v} = -s(v),
-    minus the signed distance (k, N) of the vertices, positive for a vertex behind the surface."""
-    return torch.relu(-signed_distance).sum() / signed_distance.shape[0]
+    minus the signed distance (k, N) of the vertices, positive for a vertex behind the surface. `frames`: k when
+    signed_distance holds only some vertices of the k frames (flat), those that can reach the surface."""
+    k = signed_distance.shape[0] if frames is None else frames
+    return torch.relu(-signed_distance).sum() / k

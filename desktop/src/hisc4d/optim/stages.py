@@ -104,6 +104,9 @@ class WindowProblem:
             verts = place(x, self.rotation(), self.trans(), self.kin.pelvis)
             self.stable = self_terms.stable_feet(verts[:, self.lv.left_foot], verts[:, self.lv.right_foot],
                                                  cfg.stable_foot_move_m)
+            # L_coll only where a vertex can reach the scene within the stage: the others add exactly 0
+            s0 = self.field.signed_distance(verts[:, self.lv.collision])
+            self.coll_active = torch.nonzero((s0 < cfg.collision_margin_m).reshape(-1)).squeeze(1)
 
     def _assign(self, seen_world: torch.Tensor) -> None:
         d = self.data
@@ -120,12 +123,14 @@ class WindowProblem:
         verts = place(x, rot, trans, self.kin.pelvis)
         left, right = verts[:, lv.left_foot], verts[:, lv.right_foot]
         nl, nr = left.shape[1], right.shape[1]
-        s = self.field.signed_distance(torch.cat([left, right, verts[:, lv.collision]], 1))
+        near = verts[:, lv.collision].reshape(-1, 3)[self.coll_active]
+        s = self.field.signed_distance(torch.cat([left.reshape(-1, 3), right.reshape(-1, 3), near]))
+        k = verts.shape[0]
         out = {
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
-            "cont": scene.foot_contact(s[:, :nl], s[:, nl:nl + nr], self.stable),
-            "coll": scene.scene_collision(s[:, nl + nr:]),
+            "cont": scene.foot_contact(s[:k * nl].view(k, nl), s[k * nl:k * (nl + nr)].view(k, nr), self.stable),
+            "coll": scene.scene_collision(s[k * (nl + nr):], frames=k),
         }
         if stage >= 2:
             out["rot"] = smooth.rotation_smoothness(rot)
