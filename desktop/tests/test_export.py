@@ -88,3 +88,11 @@ def test_the_cli_and_an_empty_folder(out, tmp_path_factory, capsys):
         export_all(empty)
     assert main(["export", str(empty / "missing")]) == 2
     assert "no such output folder" in capsys.readouterr().err
+
+
+def test_render_writes_the_frames(out, tmp_path_factory):
+    folder = out[0]
+    dest = tmp_path_factory.mktemp("render")
+    assert main(["render", str(folder), "-d", str(dest), "--frames", "2"]) == 0
+    assert sorted(p.name for p in dest.glob("*.png")) == ["frame_00000.png", "frame_00005.png"]
+    assert main(["render", str(folder), "--method", "nothing"]) == 2

@@ -40,6 +40,40 @@ def _fmt(key: str, value) -> str:
     return str(value)
 
 
+METHOD_ORDER = ("baseline1", "baseline2", "ours")
+METHOD_LABEL = {"baseline1": "B1", "baseline2": "B2", "ours": "ours"}
+# (key, label, scale to the printed unit): Table 3's metrics, then the ground-truth errors
+TABLE_ROWS = (("cd_foot_m", "CD_foot (mm)", 1e3), ("fse_m", "FSE (mm)", 1e3), ("acc_mps2", "ACC (m/s^2)", 1.0),
+              ("gle_m", "GLE (mm)", 1e3), ("l_coll_m", "L_coll (mm)", 1e3), ("cd_v2p_m", "CD_v2p (mm)", 1e3),
+              ("mpjpe_m", "mpjpe, global (mm)", 1e3), ("per_vertex_m", "per-vertex (mm)", 1e3))
+
+
+def _columns(persons: dict) -> list[tuple[str, str]]:
+    cols = []
+    for role in ("wearer", "second", *sorted(set(persons) - {"wearer", "second"})):
+        methods = persons.get(role, {})
+        cols += [(role, m) for m in (*METHOD_ORDER, *sorted(set(methods) - set(METHOD_ORDER))) if m in methods]
+    return cols
+
+
+def print_table(report: dict) -> None:
+    """The paper's comparison table (Table 3): one row per metric, one column per person and method."""
+    persons = report.get("persons", {})
+    cols = _columns(persons)
+    if not cols:
+        return
+    heads = [f"{role} {METHOD_LABEL.get(m, m)}" for role, m in cols]
+    width = max(12, *(len(h) for h in heads))
+    print("  " + f"{'metric':18s}" + "".join(f" {h:>{width}s}" for h in heads))
+    print("  " + f"{'frames':18s}" + "".join(f" {persons[r][m]['frames']:>{width}d}" for r, m in cols))
+    for key, label, scale in TABLE_ROWS:
+        values = [persons[r][m].get(key) for r, m in cols]
+        if all(v is None for v in values):
+            continue
+        cells = ["n/a" if v is None or math.isnan(v) else f"{v * scale:.{3 if scale == 1.0 else 1}f}" for v in values]
+        print("  " + f"{label:18s}" + "".join(f" {c:>{width}s}" for c in cells))
+
+
 def run(args: argparse.Namespace) -> int:
     from hisc4d.metrics.evaluate import evaluate
 
@@ -57,11 +91,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {key[:-2]}: {_fmt(key, report[key])}")
     if "scene" in report:
         print(f"  scene for CD_foot and L_coll: {report['scene']}")
-    for role, methods in report.get("persons", {}).items():
-        for method, metrics in methods.items():
-            items = ", ".join(f"{k[:-2] if k.endswith('_m') else k.rsplit('_', 1)[0] if '_' in k else k} "
-                              f"{_fmt(k, v)}" for k, v in metrics.items() if k != "frames")
-            print(f"  {role} {method} ({metrics['frames']} frames): {items}")
+    print_table(report)
     if len(report) == 1:
         print("  nothing to evaluate yet (no sync.json, trajectory, map or persons/ results)")
     return 0
