@@ -59,9 +59,6 @@ def test_jumps_on_the_lidar_height(tools, capture, tmp_path):
     assert abs(latest(events, "end") - clock - float(gt["end_jump_apex_s"])) < TOLERANCE_S
 
 
-@pytest.mark.xfail(strict=True, reason="known (issue 6): on the current simulated motion the hips detector's start "
-                   "jump is another hop of the three than the true apex (0.73 s apart); the replayed-capture test "
-                   "(test_live_capture) finds the wearer's start jump within 50 ms")
 def test_jumps_on_the_wearer_hips_height(tools, capture, tmp_path):
     gt = np.load(capture / "gt.npz")
     offset_s, rate = (float(v) for v in gt["wearer_mocap_clock"])  # lidar_time = offset + mocap_time * rate

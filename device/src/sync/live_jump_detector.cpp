@@ -69,6 +69,7 @@ JumpEvent LiveJumpDetector::fit(double landing_t) const {
   e.peak_time_ns = *origin_ns_ + int64_t(std::llround(apex_t * 1e9));
   e.peak_height_m = apex_h - standing_;
   e.prominence_m = apex_h - low;
+  e.highest_sample_m = peak_h;
   e.flight_samples = int(flight.size());
   return e;
 }
@@ -100,14 +101,15 @@ std::optional<JumpEvent> LiveJumpDetector::add(int64_t time_ns, double height_m)
   JumpEvent e = fit(t);
   const double apex_t = double(e.peak_time_ns - *origin_ns_) * 1e-9;
   // Hops in quick succession are one sync jump whose apex is the highest: a lower hop of the group is not
-  // reported, a higher one is reported again (it replaces the earlier event of its kind).
+  // reported, a higher one is reported again (it replaces the earlier event of its kind). Hops are compared by
+  // their highest samples: hops a few millimetres apart are ranked as measured, where the parabolas, fitted to
+  // a hips or head path that is not quite ballistic, can swap them.
   const bool same_group = group_end_t_ && rise_t_ - *group_end_t_ < options_.group_gap_s;
   group_end_t_ = t;
   if (!same_group) group_standing_ = standing_;
-  const double above_group = standing_ + e.peak_height_m - group_standing_;
-  if (same_group && above_group <= group_peak_m_) return std::nullopt;
-  group_peak_m_ = above_group;
-  e.peak_height_m = above_group;  // above the standing level before the first hop
+  if (same_group && e.highest_sample_m <= group_peak_m_) return std::nullopt;
+  group_peak_m_ = e.highest_sample_m;
+  e.peak_height_m += standing_ - group_standing_;  // above the standing level before the first hop
   if (start_peak_t_ && apex_t - *start_peak_t_ >= options_.end_after_s) {
     e.kind = JumpKind::end;
   } else {

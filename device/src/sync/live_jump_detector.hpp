@@ -31,6 +31,7 @@ struct JumpEvent {
   int64_t peak_time_ns = 0;    // on the signal's own clock
   double peak_height_m = 0.0;  // apex above the standing level
   double prominence_m = 0.0;   // apex above the lowest height between the standing window and the landing
+  double highest_sample_m = 0.0;  // the highest sample of the jump (on the signal's own scale)
   double fit_stderr_ns = -1;   // standard error of the fitted apex time; -1 when the fit was not possible
   int flight_samples = 0;
 };
@@ -58,7 +59,7 @@ class LiveJumpDetector {
   std::optional<double> start_peak_t_;
   std::optional<double> group_end_t_;   // landing of the last hop
   double group_standing_ = 0.0;         // standing level before the group's first hop
-  double group_peak_m_ = 0.0;           // the group's highest apex so far, above group_standing_
+  double group_peak_m_ = 0.0;           // the group's highest sample so far
   int jumps_ = 0;
 };
 
