@@ -1,5 +1,6 @@
 add_library(hisc_odometry STATIC
   downsample.cpp
+  imu_filter.cpp
   imu_track.cpp
   odometry.cpp
   registration.cpp

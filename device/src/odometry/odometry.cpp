@@ -15,12 +15,6 @@ constexpr int64_t kImuKeepNs = 2'000'000'000;
 // A motion model error below this is noise, not information for the threshold (as in KISS-ICP).
 constexpr double kMinMotionM = 0.05;
 
-int64_t scan_start_ns(const Scan& scan) {
-  float first = 0.0f;
-  for (float t : scan.time_s) first = std::min(first, t);
-  return scan.end_time_ns + int64_t(double(first) * 1e9) - 1;
-}
-
 double thread_cpu_ms() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -30,7 +24,7 @@ double thread_cpu_ms() {
 }  // namespace
 
 Odometry::Odometry(OdometryOptions options, const Mat3& sensor_R_imu)
-    : options_(options), imu_(sensor_R_imu), map_(options.map), registration_voxel_m_(options.registration_voxel_m) {}
+    : options_(options), imu_(sensor_R_imu), map_(options_.map), registration_voxel_m_(options.registration_voxel_m) {}
 
 Points Odometry::registration_points(const Points& deskewed) {
   std::vector<size_t> kept = voxel_downsample(deskewed, registration_voxel_m_);
@@ -55,22 +49,18 @@ double Odometry::threshold() const {
   return std::clamp(3.0 * sigma, options_.min_threshold_m, options_.max_threshold_m);
 }
 
-Points Odometry::deskew(const Scan& scan, const Mat3& end_R_world, const Vec3& fallback_rate) const {
-  const int64_t start = scan_start_ns(scan);
-  const RotationTrack track(imu_.between(start - 50'000'000, scan.end_time_ns + 50'000'000), start,
-                            scan.end_time_ns, fallback_rate);
-  const Mat3 end_R_start = track.end().transpose();
-  const Vec3 drift = end_R_world * velocity_;  // the sensor's velocity in the end frame
+Points Odometry::deskew(const Scan& scan, const PoseTrack& track, const Pose& end) const {
+  const Pose end_inverse = end.inverse();
   Points out(scan.points.size());
   float cached_time = 1.0f;
-  Mat3 rotation = Mat3::Identity();
+  Pose relative = Pose::Identity();
   for (size_t i = 0; i < scan.points.size(); ++i) {
     const float t = scan.time_s[i];
-    if (t != cached_time) {  // points come column by column: one rotation per column
+    if (t != cached_time) {  // points come column by column: one pose per column
       cached_time = t;
-      rotation = end_R_start * track.at(scan.end_time_ns + int64_t(double(t) * 1e9));
+      relative = end_inverse * track.at(scan.end_time_ns + int64_t(double(t) * 1e9));
     }
-    out[i] = rotation * scan.points[i] + drift * double(t);
+    out[i] = relative * scan.points[i];
   }
   return out;
 }
@@ -86,7 +76,13 @@ void Odometry::insert(const Points& deskewed, const Pose& pose) {
 }
 
 bool Odometry::initialize(const Scan& scan) {
-  const auto window = imu_.between(scan.end_time_ns - int64_t(options_.init_window_s * 1e9), scan.end_time_ns);
+  // The samples before the scan's first column: the wearer stands still before the start, and may set off in it.
+  const float first = *std::min_element(scan.time_s.begin(), scan.time_s.end());
+  const int64_t start = scan.end_time_ns + int64_t(double(first) * 1e9);
+  auto window = imu_.between(start - int64_t(options_.init_window_s * 1e9), start);
+  // A recording that begins with this scan has its first samples inside it.
+  if (int(window.size()) < options_.min_init_samples)
+    window = imu_.between(start - int64_t(options_.init_window_s * 1e9), scan.end_time_ns);
   const auto rest = estimate_rest(window, options_.min_init_samples);
   if (!rest && ++waiting_scans_ < options_.scans_without_imu) return false;
   last_pose_ = Pose::Identity();
@@ -96,8 +92,13 @@ bool Odometry::initialize(const Scan& scan) {
     imu_.set_gyro_bias(rest->gyro_bias);
     gravity_.reset(rest->mean_accel);
   }
+  filter_ = ImuFilter(options_.imu);
+  // Still at the start: the velocity is zero; else (a recording cut from a drive) it is unknown.
+  const double velocity_sigma = rest && rest->at_rest ? 0.01 : options_.unknown_velocity_sigma;
+  filter_.reset(last_pose_, velocity_sigma, options_.initial_accel_bias_sigma, options_.initial_gyro_bias_sigma);
   last_time_ns_ = scan.end_time_ns;
-  insert(deskew(scan, last_pose_.linear().transpose(), Vec3::Zero()), last_pose_);
+  // The start is at rest (or its motion unknown, without IMU): the first scan goes in as measured.
+  insert(scan.points, last_pose_);
   initialized_ = true;
   return true;
 }
@@ -129,24 +130,29 @@ OdometryResult Odometry::add_scan(const Scan& scan) {
 
   const double dt = double(scan.end_time_ns - last_time_ns_) * 1e-9;
   const auto samples = imu_.between(last_time_ns_ - 50'000'000, scan.end_time_ns + 50'000'000);
-  const RotationTrack motion(samples, last_time_ns_, scan.end_time_ns, angular_rate_);
-  Pose prediction = last_pose_;
-  prediction.linear() = last_pose_.linear() * motion.end();
-  prediction.translation() = last_pose_.translation() + velocity_ * dt;
+  const PoseTrack track = filter_.propagate(samples, last_time_ns_, scan.end_time_ns, angular_rate_);
+  const Pose prediction = filter_.state().pose();
 
-  const Points deskewed = deskew(scan, prediction.linear().transpose(), angular_rate_);
+  const Points deskewed = deskew(scan, track, prediction);
   const Points sampled = registration_points(deskewed);
   out.num_points = int(sampled.size());
 
-  const std::optional<Vec3> up = gravity_.valid() ? std::optional<Vec3>(gravity_.up()) : std::nullopt;
-  const RegistrationResult reg =
-      register_scan(sampled, map_, prediction, threshold(), up, options_.registration);
+  const std::optional<Vec3> up =
+      options_.gravity_term && gravity_.valid() ? std::optional<Vec3>(gravity_.up()) : std::nullopt;
+  const RegistrationResult reg = register_scan(sampled, map_, prediction, filter_.pose_information(), threshold(),
+                                               up, options_.registration);
   out.correspondences = reg.correspondences;
   out.fitness = reg.fitness;
   out.degenerate = reg.degenerate;
   out.constraint_ratio = reg.constraint_ratio;
-  const bool lost = reg.correspondences < options_.min_correspondences;
-  const Pose pose = lost ? prediction : reg.pose;
+  bool lost = reg.correspondences < options_.min_correspondences;
+  if (!lost) filter_.update(reg.pose, reg.information);
+  if (filter_.state().velocity.norm() > options_.max_speed_mps) {
+    out.diverged = true;
+    lost = true;
+    filter_.reset_velocity(0.5);
+  }
+  const Pose pose = filter_.state().pose();
 
   if (!lost) {
     const Pose deviation = prediction.inverse() * pose;
@@ -156,9 +162,9 @@ OdometryResult Odometry::add_scan(const Scan& scan) {
       deviation_sum2_ += d * d;
       ++deviation_count_;
     }
-    velocity_ = (pose.translation() - last_pose_.translation()) / dt;
     angular_rate_ = so3_log(last_pose_.linear().transpose() * pose.linear()) / dt;
   }
+  const RotationTrack motion(samples, last_time_ns_, scan.end_time_ns, angular_rate_);
   gravity_.update(motion, imu_.between(last_time_ns_ + 1, scan.end_time_ns));
   last_pose_ = pose;
   last_time_ns_ = scan.end_time_ns;
@@ -166,7 +172,7 @@ OdometryResult Odometry::add_scan(const Scan& scan) {
   imu_.drop_before(scan.end_time_ns - kImuKeepNs);
 
   out.pose = pose;
-  out.velocity = velocity_;
+  out.velocity = filter_.state().velocity;
   out.state = lost ? TrackingState::lost : reg.degenerate ? TrackingState::degraded : TrackingState::tracking;
   return finish();
 }

@@ -1,11 +1,13 @@
 #pragma once
 // LiDAR-inertial odometry of one Ouster on a walking head (docs/odometry.md). Feed it IMU samples as they come
-// and one Scan per frame (ScanBuilder): it predicts the pose from the gyro and the last velocity, deskews every
-// point by its column time, registers point-to-plane against the bounded local map and grows the map.
+// and one Scan per frame (ScanBuilder): an error-state Kalman filter predicts the pose from the gyro and the
+// accelerometer, every point is deskewed by its column time along that prediction, the iterated update registers
+// the scan point-to-plane against the bounded local map, and the map grows.
 // The world frame is gravity-aligned (Z up) with its origin at the sensor's first pose.
 #include <deque>
 #include <optional>
 
+#include "odometry/imu_filter.hpp"
 #include "odometry/imu_track.hpp"
 #include "odometry/registration.hpp"
 #include "odometry/types.hpp"
@@ -33,6 +35,15 @@ struct OdometryOptions {
   double init_window_s = 0.5;        // IMU samples before the first scan that give gravity and the gyro bias
   int min_init_samples = 5;
   int scans_without_imu = 3;         // then start without gravity (a recording without IMU packets)
+  ImuNoise imu;
+  double unknown_velocity_sigma = 3.0;     // m/s, at a start that is not at rest
+  double initial_accel_bias_sigma = 0.1;   // m/s^2
+  double initial_gyro_bias_sigma = 0.005;  // rad/s, beyond the rest estimate
+  // The registration's pull of the up axis towards the low-passed specific force. Off: the filter's own
+  // accelerometer model keeps the tilt, and on the 60 s building this term cost accuracy (ATE 1.31 % on, 1.08 % off).
+  bool gravity_term = false;
+  // Faster than this (m/s) is not a person walking or jumping: the filter has diverged; its velocity is dropped.
+  double max_speed_mps = 8.0;
 };
 
 struct OdometryResult {
@@ -48,6 +59,7 @@ struct OdometryResult {
   double cpu_ms = 0.0;         // this thread's CPU time in add_scan (what the scan costs on a busy machine)
   bool degenerate = false;
   double constraint_ratio = 0.0;
+  bool diverged = false;  // the filter's speed passed max_speed_mps: reported as lost, its velocity dropped
 };
 
 class Odometry {
@@ -65,7 +77,7 @@ class Odometry {
  private:
   bool initialize(const Scan& scan);
   Points registration_points(const Points& deskewed);
-  Points deskew(const Scan& scan, const Mat3& end_R_world, const Vec3& fallback_rate) const;
+  Points deskew(const Scan& scan, const PoseTrack& track, const Pose& end) const;
   double threshold() const;
   void insert(const Points& deskewed, const Pose& pose);
 
@@ -73,6 +85,7 @@ class Odometry {
   ImuBuffer imu_;
   VoxelMap map_;
   GravityFilter gravity_;
+  ImuFilter filter_;
   bool initialized_ = false;
   bool has_imu_ = false;
   int waiting_scans_ = 0;
@@ -80,7 +93,6 @@ class Odometry {
   double registration_voxel_m_;
   int64_t last_time_ns_ = 0;
   Pose last_pose_ = Pose::Identity();
-  Vec3 velocity_ = Vec3::Zero();
   Vec3 angular_rate_ = Vec3::Zero();  // sensor frame, from the last two poses: the fallback without IMU
   double deviation_sum2_ = 0.0;      // of the motion model, for the adaptive threshold
   int deviation_count_ = 0;

@@ -142,7 +142,9 @@ std::vector<SyntheticSensor::Imu> SyntheticSensor::imu(double t0, double t1) {
   std::vector<Imu> out;
   std::normal_distribution<double> accel_noise(0.0, 0.02), gyro_noise(0.0, 0.002);
   const Mat3 sensor_R_imu = info_.imu_to_sensor_transform.topLeftCorner<3, 3>();
-  const double h = 1e-3;
+  // Over one sample period either side, as a real IMU's band limit: the second difference is the acceleration
+  // averaged with a triangle weight, so a kink of the trajectory (a takeoff) is felt as the impulse it is.
+  const double h = 1e-2;
   for (int64_t n = int64_t(std::ceil(t0 * 100.0)); n < int64_t(std::ceil(t1 * 100.0)); ++n) {
     const double t = n / 100.0;
     const Pose a = trajectory_(t - h), b = trajectory_(t), c = trajectory_(t + h);

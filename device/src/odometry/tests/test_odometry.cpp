@@ -79,13 +79,16 @@ TEST(Odometry, StandingStillDriftsLessThanOneCentimetreOver60s) {
   EXPECT_LT(std::acos(std::min(1.0, up_in_sensor.dot(true_up))), 0.2 * M_PI / 180.0);
 }
 
-// Known defect (issue 6): in this featureless corridor the walking direction is degenerate for the LiDAR and the
-// odometry has no accelerometer-driven prediction yet, so it never moves. Disabled, not deleted: it is the target.
+// Known defect (issue 6): the 0.5 m map voxels that hold a pillar's 0.3 m face also hold its sides, so none is a
+// plane and the corridor's length is unconstrained (no matched plane faces along it); the IMU-driven prediction
+// then carries it alone and drifts 8.8 m over the 36 s (a tilt of 0.002 degrees would already cost the 0.25 m
+// allowed). Disabled, not deleted: it is the target.
 TEST(Odometry, DISABLED_StraightWalkOf50mEndsWithinHalfAPercentOfItsLength) {
-  constexpr double speed = 1.4, ramp = 1.0, length = 50.0;
-  // Walking: a smooth start, then steady pace with the head's bob, sway and yaw of a gait at 1.8 steps/s.
+  constexpr double stand = 1.0, speed = 1.4, ramp = 1.0, length = 50.0;
+  // Standing for a second (the capture's start), then walking: a smooth start, then steady pace with the head's
+  // bob, sway and yaw of a gait at 1.8 steps/s.
   auto trajectory = [](double t) {
-    const double u = std::max(0.0, t);
+    const double u = std::max(0.0, t - stand);
     const double x = u < ramp ? speed * u * u / (2 * ramp) : speed * (u - ramp / 2);
     const double gait = 2 * M_PI * 0.9 * u, fade = std::min(1.0, u / ramp);
     Pose p = Pose::Identity();
@@ -95,7 +98,7 @@ TEST(Odometry, DISABLED_StraightWalkOf50mEndsWithinHalfAPercentOfItsLength) {
     return p;
   };
   SyntheticSensor sensor(corridor_world(length + 4.0), trajectory);
-  const int frames = int(std::ceil((length / speed + ramp / 2) * 20.0));
+  const int frames = int(std::ceil((stand + length / speed + ramp / 2) * 20.0));
   const Trace r = track(sensor, frames, FrameKind::moving);
   const double walked = (r.truth.back().translation() - r.truth.front().translation()).norm();
   ASSERT_GT(walked, length - 0.2);
