@@ -1,11 +1,14 @@
 """The device odometry (build/bin/hisc-odom) against KISS-ICP on the same scans: ATE, RPE and time per scan.
 
-Sequences: simulated head-mounted captures (`hisc4d sim`, 60 s, with jumps, stairs and the second person; ground
-truth `gt.npz` frame_world_T_lidar at each frame's last column) and the real 3-frame OS1-128 recording of
-ouster-sdk's test data with its reference poses (KITTI). Both methods run on one core (taskset / sched_setaffinity,
-KISS-ICP with one thread); their poses are compared at the same instants (each scan's end). ATE: RMSE of the
-positions after the rigid (SE3, no scale) alignment that fits them best; RPE: over 1 s (20 scans), the RMSE of the
-relative translation error in % of the distance travelled, and of the relative rotation error in deg/m.
+Sequences: simulated head-mounted captures (60 s, with jumps, stairs and the second person; ground truth `gt.npz`
+frame_world_T_lidar at each frame's last column) and the real 3-frame OS1-128 recording of ouster-sdk's test data
+with its reference poses (KITTI). The simulated ones are `odom_{building,gym,campus}_60` under the sim cache, made
+with `hisc4d sim --scene SCENE --duration 60 --seed 0 --no-pcap -o DIR` after the simulator's IMU fix (5ce747d):
+captures made before it have an accelerometer ten times too large, which an IMU-driven filter cannot use.
+Both methods run on one core (taskset / sched_setaffinity, KISS-ICP with one thread); their poses are compared at
+the same instants (each scan's end). ATE: RMSE of the positions after the rigid (SE3, no scale) alignment that fits
+them best; RPE: over 1 s (20 scans), the RMSE of the relative translation error in % of the distance travelled,
+and of the relative rotation error in deg. The estimate's own path length is given beside the true one.
 CPU time per scan is the registering thread's own CPU time (what one free core would take); wall time is what it
 took on the shared machine.
 """
@@ -29,7 +32,7 @@ from hisc4d.io.ouster.source import iter_decode, lcm_metadata
 from hisc4d.io.ouster.xyz import cartesian, make_xyz_lut
 from hisc4d.paths import REPO_ROOT, shared_data_dir
 
-SIM_SEQUENCES = ("building_60", "gym_60", "campus_60")
+SIM_SEQUENCES = ("odom_building_60", "odom_gym_60", "odom_campus_60")
 REAL_PCAP = "OS-1-128_v2.3.0_1024x10_lb_n3.pcap"
 REAL_META = "OS-1-128_v2.3.0_1024x10.json"
 REAL_POSES = "OS-1-128_v2.3.0_1024x10_lb_n3_poses_kitti.txt"
@@ -59,8 +62,10 @@ def metrics(est: np.ndarray, ref: np.ndarray) -> dict:
     r, t = align_rigid(est[:, :3, 3], ref[:, :3, 3])
     err = np.linalg.norm(est[:, :3, 3] @ r.T + t - ref[:, :3, 3], axis=1)
     length = float(np.linalg.norm(np.diff(ref[:, :3, 3], axis=0), axis=1).sum())
-    out = {"poses": len(est), "length_m": length, "ate_m": float(np.sqrt(np.mean(err ** 2))),
-           "ate_max_m": float(err.max())}
+    # The estimate's own path length: a diverged run (a 2489 m path on a 76 m walk) cannot hide in the ATE.
+    est_length = float(np.linalg.norm(np.diff(est[:, :3, 3], axis=0), axis=1).sum())
+    out = {"poses": len(est), "length_m": length, "est_length_m": est_length,
+           "ate_m": float(np.sqrt(np.mean(err ** 2))), "ate_max_m": float(err.max())}
     out["ate_percent"] = 100.0 * out["ate_m"] / length if length > 0 else float("nan")
     step = min(RPE_STEP, len(est) - 1)
     rel_e = np.linalg.inv(est[:-step]) @ est[step:]
@@ -101,11 +106,14 @@ def at_times(times: np.ndarray, ref_times: np.ndarray, tol_s: float = 1e-3) -> t
 def run_hisc(tool: Path, source: Path, out: Path, extra: list[str]) -> tuple[np.ndarray, np.ndarray, dict]:
     tum, per_scan = out / "hisc.tum", out / "hisc_scans.csv"
     cmd = ["taskset", "-c", "0", str(tool), str(source), "-o", str(tum), "--per-scan", str(per_scan), *extra]
-    subprocess.run(cmd, check=True, capture_output=True)
+    done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    print(done.stdout.strip(), done.stderr.strip(), sep="\n", flush=True)
     with open(per_scan) as fh:
         rows = [r for r in csv.DictReader(fh) if r["state"] != "initializing"]
     t, poses = tum_poses(tum)
-    return t, poses, timing([float(r["cpu_ms"]) for r in rows], [float(r["ms"]) for r in rows])
+    out = timing([float(r["cpu_ms"]) for r in rows], [float(r["ms"]) for r in rows])
+    out["diverged"] = "diverged" in done.stderr
+    return t, poses, out
 
 
 def decoded_scans(source: Path, meta: Path | None):
@@ -173,12 +181,21 @@ def real_reference(data: Path, times: np.ndarray) -> np.ndarray:
     return poses
 
 
+def memory_run(tool: Path, capture: Path, loops: int, work: Path) -> str:
+    """hisc-odom replaying a capture `loops` times (its --loops): the map's size and the peak RSS per replay."""
+    cmd = ["taskset", "-c", "0", str(tool), str(capture / "capture.lcm"), "-o", str(work / "loops.tum"),
+           "--loops", str(loops)]
+    done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return done.stderr.strip() + "\n" + done.stdout.strip()
+
+
 def table(results: list[dict]) -> str:
-    head = ("| sequence | method | length m | ATE m | ATE % | RPE % (1 s) | RPE deg (1 s) | CPU ms median / p99 "
-            "| wall ms median / p99 |\n|---|---|---|---|---|---|---|---|---|")
+    head = ("| sequence | method | length m (estimated) | ATE m | ATE % | RPE % (1 s) | RPE deg (1 s) | "
+            "CPU ms median / p99 | wall ms median / p99 |\n|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in results:
-        lines.append(f"| {r['sequence']} | {r['method']} | {r['length_m']:.1f} | {r['ate_m']:.3f} | "
+        lines.append(f"| {r['sequence']} | {r['method']} | {r['length_m']:.1f} ({r['est_length_m']:.1f}) | "
+                     f"{r['ate_m']:.3f} | "
                      f"{r['ate_percent']:.2f} | {r['rpe_percent']:.2f} | {r['rpe_deg']:.2f} | "
                      f"{r['cpu_ms_median']:.1f} / {r['cpu_ms_p99']:.1f} | "
                      f"{r['wall_ms_median']:.1f} / {r['wall_ms_p99']:.1f} |")
@@ -194,11 +211,17 @@ def main() -> None:
     ap.add_argument("--no-kiss", action="store_true", help="only hisc-odom")
     ap.add_argument("--work", type=Path, default=Path("/tmp/hisc_bench_odometry"), help="scratch directory")
     ap.add_argument("--json", type=Path, help="write the results here too")
+    ap.add_argument("--memory-loops", type=int, default=0,
+                    help="also replay the first sequence this many times in one run (30: 30 min) for the memory bound")
     args = ap.parse_args()
     tool = args.bin / "hisc-odom"
     results = []
+    print("load average at the start: %.2f %.2f %.2f" % os.getloadavg(), flush=True)
     for seq in args.sequences:
         capture = Path(seq) if Path(seq).is_dir() else sim_cache() / seq
+        if not (capture / "capture.lcm").is_file():
+            raise SystemExit(f"odometry bench: {capture}: no capture.lcm; make it with hisc4d sim --scene SCENE "
+                             f"--duration 60 --seed 0 --no-pcap -o {capture}")
         name = capture.name
         work = args.work / name
         work.mkdir(parents=True, exist_ok=True)
@@ -225,7 +248,11 @@ def main() -> None:
         rel = np.linalg.inv(p[0]) @ p[:n]
         results.append({"method": method, "sequence": "real OS1-128 (3 frames)", **metrics(rel, ref[:n]), **tm})
         print(table(results[-1:]).splitlines()[-1], flush=True)
+    print("load average at the end: %.2f %.2f %.2f" % os.getloadavg())
     print(table(results))
+    if args.memory_loops:
+        first = Path(args.sequences[0]) if Path(args.sequences[0]).is_dir() else sim_cache() / args.sequences[0]
+        print(memory_run(tool, first, args.memory_loops, args.work), flush=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
 
