@@ -96,3 +96,9 @@ def test_render_writes_the_frames(out, tmp_path_factory):
     assert main(["render", str(folder), "-d", str(dest), "--frames", "2"]) == 0
     assert sorted(p.name for p in dest.glob("*.png")) == ["frame_00000.png", "frame_00005.png"]
     assert main(["render", str(folder), "--method", "nothing"]) == 2
+
+
+def test_view_saves_a_rerun_recording(out, tmp_path):
+    rrd = tmp_path / "both.rrd"
+    assert main(["view", str(out[0]), "--save", str(rrd), "--every", "2"]) == 0
+    assert rrd.stat().st_size > 10_000  # the scene, three frames of two bodies

@@ -9,10 +9,10 @@ from hisc4d import __version__
 from hisc4d.cli import body, mocap, ouster, sim
 from hisc4d.cli import eval as eval_verb, sync
 from hisc4d.cli import map as map_verb
-from hisc4d.cli import export, localize, refine, render
+from hisc4d.cli import export, localize, refine, render, view
 from hisc4d.errors import HiscError
 
-VERBS = [sim, ouster, mocap, body, sync, map_verb, localize, refine, export, render, eval_verb]
+VERBS = [sim, ouster, mocap, body, sync, map_verb, localize, refine, export, render, view, eval_verb]
 
 
 def build_parser() -> argparse.ArgumentParser:
