@@ -113,3 +113,10 @@ def test_yaw_refinement_turns_the_suit_path_onto_the_tracked_one(body):
     assert abs(np.degrees(yaw) - 12.0) < 0.05
     moved = trans + pelvis
     assert np.allclose(moved[:, :2] - moved[0, :2], tracked - tracked[0], atol=1e-6)
+
+
+def test_icp_of_a_body_outside_the_beams_leaves_it_where_it_is(body):
+    verts, _ = posed(body, np.zeros((1, 72)), np.array([[0.0, 0.0, 30.0]]), np.zeros(10))  # 30 m overhead
+    sensor = np.eye(4)
+    shift, pairs = icp_translation(verts[0], sensor, verts[0][:50] + 0.1, np.linspace(-10, 10, 16), 1024, IcpParams())
+    assert pairs == 0 and np.array_equal(shift, np.zeros(3))
