@@ -163,7 +163,7 @@ def write_tracking(t: Tracking, out_dir: Path) -> list[Path]:
     path = out_dir / PERSONS_DIR / ROLE / POINTS_FILE
     np.savez(path, lidar_time_s=t.times_s, counts=t.counts, points=t.points_sensor.astype(np.float32),
              world_T_lidar=t.world_T_lidar, pixels=t.pixels)
-    np.savez(out_dir / PERSONS_DIR / ROLE / "track.npz", accepted=t.track.accepted, box_xy=t.track.box_xy,
+    np.savez(out_dir / "track.npz", accepted=t.track.accepted, box_xy=t.track.box_xy,
              position_xy=t.track.position_xy, offset_xy=t.track.offset_xy)
     (out_dir / TRACK_FILE).write_text(json.dumps(t.report, indent=1))
     return paths + [path, out_dir / TRACK_FILE]
