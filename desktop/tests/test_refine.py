@@ -36,7 +36,7 @@ def refined(sim_gym20, tmp_path_factory) -> Path:
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         assert main(["refine", str(sim_gym20), "-o", str(out), "--trajectory", str(traj), "--no-progress",
-                     "--threads", "2", "--device", "cpu"]) == 0
+                     "--threads", "1", "--device", "cpu"]) == 0
     (root / "refine_stdout.txt").write_text(printed.getvalue())
     return out
 
