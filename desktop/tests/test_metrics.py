@@ -135,6 +135,13 @@ def test_visible_vertices_keep_the_near_side_inside_the_field_of_view():
     assert len(set(zip(row, col))) == len(idx)
 
 
+def test_a_body_outside_the_beams_has_no_visible_vertex():
+    rng = np.random.default_rng(1)
+    above = np.array([2.0, 0, 5.0]) + 0.3 * rng.normal(size=(500, 3))  # 68 degrees up: over the 22.5 of the beams
+    idx = visible_vertices(above, np.linspace(-22.5, 22.5, 128), 1024)
+    assert idx.dtype.kind == "i" and len(idx) == 0
+
+
 def test_map_to_scene_distance_by_hand():
     verts, faces = unit_floor()
     pts = np.array([[0.0, 0, 0.02], [0.5, 0.5, -0.04], [0.2, 0.1, 0.0]])

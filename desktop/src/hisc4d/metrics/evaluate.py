@@ -110,7 +110,8 @@ def _person_metrics(body: BodyModel, r: PersonResult, scene, points, grid, truth
                 lidar_T_w = np.linalg.inv(points.world_T_lidar[f])
                 local = v[k] @ lidar_T_w[:3, :3].T + lidar_T_w[:3, 3]
                 vis = visible_vertices(local, *grid)
-                v2p.append(cd_v2p(local[vis], points.frame(f)))
+                if len(vis):  # a body out of the beams' view has no CD_v2p in that frame
+                    v2p.append(cd_v2p(local[vis], points.frame(f)))
         if truth is not None:
             gp, gtr, gb = truth.smpl_at(r.role, r.lidar_time_s[idx])
             gv, gj = _pose(body, gp, gb, gtr)

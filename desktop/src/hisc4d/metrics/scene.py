@@ -49,6 +49,8 @@ def visible_vertices(vertices_lidar: np.ndarray, beam_altitudes_deg: np.ndarray,
     half = 0.5 * np.median(np.diff(alt)) if len(alt) > 1 else 0.5
     inside = (elevation >= alt[0] - half) & (elevation <= alt[-1] + half)
     idx, p, r, elevation = idx[inside], p[inside], r[inside], elevation[inside]
+    if len(idx) == 0:  # the body is outside the beams' field of view: nothing is visible
+        return idx
     row = np.abs(elevation[:, None] - alt[None, :]).argmin(axis=1)
     col = np.floor((np.arctan2(p[:, 1], p[:, 0]) % (2 * np.pi)) / (2 * np.pi) * columns).astype(np.int64) % columns
     pixel = row * columns + col
