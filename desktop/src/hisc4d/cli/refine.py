@@ -60,8 +60,5 @@ def run(args: argparse.Namespace) -> int:
         losses = ", ".join(f"{k} {v:.4g}" for k, v in sorted(summary["final_losses"][name].items()))
         print(f"  {name}: {n} frames optimized; last window's weighted terms: {losses}")
     if not args.no_eval:
-        try:
-            print_table(evaluate(args.output, model=args.model, progress=not args.no_progress))
-        except IndexError as exc:  # metrics.scene.visible_vertices with no vertex in the field of view
-            print(f"warning: the metrics table failed ({exc!r}); the results in {args.output} are complete")
+        print_table(evaluate(args.output, model=args.model, progress=not args.no_progress))
     return 0

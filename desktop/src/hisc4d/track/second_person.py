@@ -56,9 +56,8 @@ def icp_translation(vertices_world: np.ndarray, world_T_lidar: np.ndarray, point
     pixel) onto the person's points: returns the shift (3,) and the pairs of the last iteration. Rotation is left
     to the suit: a partial view of a body fixes its position far better than its turn."""
     local = to_sensor(world_T_lidar, vertices_world)
-    try:
-        vis = vertices_world[visible_vertices(local, beam_altitudes_deg, columns)]
-    except IndexError:  # metrics.scene.visible_vertices fails when no vertex is inside the beams' field of view
+    vis = vertices_world[visible_vertices(local, beam_altitudes_deg, columns)]
+    if len(vis) == 0:  # no vertex inside the beams' field of view
         return np.zeros(3), 0
     tree = cKDTree(points_world)
     shift = np.zeros(3)
