@@ -13,12 +13,13 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from hisc4d.body.layer import BodyModel
-from hisc4d.capture import Trajectory, write_tum
+from hisc4d.capture import write_tum
 from hisc4d.cli.main import main
 from hisc4d.localize.evaluation import wearer_errors
 from hisc4d.localize.first_person import head_to_lidar_at_start, pelvis_from_lidar, procrustes_yaw
 from hisc4d.localize.imu_pose import fit_betas_to_skeleton, rest_joints
 from hisc4d.sim.motion import pn_studio_template
+from sim_truth import gt_trajectory
 
 
 
@@ -55,15 +56,6 @@ def test_the_shape_is_recovered_from_the_suit_skeleton():
     assert rms < 0.002
     bone = rest_joints(body, fitted) - rest_joints(body, betas)
     assert np.abs(bone).max() < 0.01  # joints within 1 cm (betas that barely move joints are not identifiable)
-
-
-def gt_trajectory(capture: Path) -> Trajectory:
-    """The simulator's LiDAR poses at each frame's last column (tests only)."""
-    gt = np.load(capture / "gt.npz")
-    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
-    poses = gt["frame_world_T_lidar"]
-    return Trajectory(gt["frame_column_times_s"][:, -1] + t0, poses[:, :3, 3],
-                      Rotation.from_matrix(poses[:, :3, :3]).as_quat(), source="gt")
 
 
 def test_hisc4d_localize_baselines_on_a_simulated_capture(sim_capture, tmp_path, capsys):

@@ -12,19 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
-from hisc4d.capture.trajectory import Trajectory, write_tum
+from hisc4d.capture.trajectory import write_tum
 from hisc4d.cli.main import main
-
-
-def gt_trajectory(capture: Path) -> Trajectory:
-    """The simulator's LiDAR poses at each frame's last column (tests only)."""
-    gt = np.load(capture / "gt.npz")
-    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
-    poses = gt["frame_world_T_lidar"]
-    return Trajectory(gt["frame_column_times_s"][:, -1] + t0, poses[:, :3, 3],
-                      Rotation.from_matrix(poses[:, :3, :3]).as_quat(), source="gt")
+from sim_truth import gt_trajectory
 
 
 @pytest.fixture(scope="module")

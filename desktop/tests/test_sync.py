@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hisc4d.capture import Trajectory, open_capture, write_tum
+from hisc4d.capture import open_capture, write_tum
 from hisc4d.capture.performer import PN_CHANNELS, PerformerMotion
 from hisc4d.cli.main import main
 from hisc4d.errors import HiscError
@@ -23,20 +23,12 @@ from hisc4d.sync.clock import ClockModel, clock_via_receive_times, fit_clock, ma
 from hisc4d.sync.jumps import GRAVITY, Apex, find_apexes, fit_apex
 from hisc4d.sync.pipeline import SyncConfig, sync_capture
 from hisc4d.sync.resample import resample, slerp
+from sim_truth import gt_trajectory
 
 
 @pytest.fixture(scope="module")
 def sim_capture(sim_gym20) -> Path:
     return sim_gym20
-
-
-def gt_trajectory(capture: Path) -> Trajectory:
-    """The simulator's LiDAR poses at each frame's last column (tests only: the method gets hisc-odom's)."""
-    gt = np.load(capture / "gt.npz")
-    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
-    poses = gt["frame_world_T_lidar"]
-    return Trajectory(gt["frame_column_times_s"][:, -1] + t0, poses[:, :3, 3],
-                      Rotation.from_matrix(poses[:, :3, :3]).as_quat(), source="gt")
 
 
 def true_clock(capture: Path, role: str, bvh_rows: bool = False) -> ClockModel:
