@@ -25,7 +25,8 @@ from hisc4d.io.capture_log import CaptureLogWriter
 from hisc4d.io.ouster.encode import sensor_info_for_simulation
 from hisc4d.io.pcap import PcapWriter
 from hisc4d.paths import COMMON_DIR
-from hisc4d.sim.lidar import LidarNoise, column_times, frame_packets, imu_packets, simulate_frames, simulate_imu
+from hisc4d.sim.lidar import (LidarNoise, column_times, frame_packets, imu_packets, run_ahead, simulate_frames,
+                              simulate_imu)
 from hisc4d.mocap.bvh import write_bvh
 from hisc4d.mocap.pns_datagram import encode_binary
 from hisc4d.sim.motion import PersonMotion, inertial_suit_errors, pn_studio_frames, script_capture
@@ -88,7 +89,6 @@ class BodyScene:
     """The static scene (built once) and both bodies (re-posed every LiDAR frame), cast against together."""
 
     CHUNK = 64  # bodies are posed this many frames at a time: one batched forward pass instead of many
-    BOX_MARGIN_M = 0.01  # a body's box is grown by this before the ray test, so the test never drops a hit
 
     def __init__(self, scene: Scene, body: BodyModel, people: list[PersonMotion], times: np.ndarray,
                  clothing_offset_m: list[float], frame_samples: np.ndarray | None = None):
@@ -101,7 +101,6 @@ class BodyScene:
         self.frame_samples = np.unique(frame_samples) if frame_samples is not None else np.arange(len(times))
         self.faces = o3d.core.Tensor(body.faces.numpy().astype(np.uint32))
         self.dynamic = None
-        self.boxes: list[np.ndarray] = []
         self._cache: dict[int, list[np.ndarray]] = {}
 
     def _posed(self, i: int) -> list[np.ndarray]:
@@ -128,40 +127,22 @@ class BodyScene:
 
     def place_bodies(self, frame_start_s: float, column_times_s: np.ndarray) -> None:
         self.dynamic = o3d.t.geometry.RaycastingScene()
-        self.boxes = []
         for v in self._posed(frame_sample(self.times, column_times_s)):
             self.dynamic.add_triangles(o3d.core.Tensor(np.ascontiguousarray(v, np.float32)), self.faces)
-            self.boxes.append(np.stack([v.min(axis=0) - self.BOX_MARGIN_M, v.max(axis=0) + self.BOX_MARGIN_M]))
-
-    def _may_hit_a_body(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """Rays that pass through a body's (grown) bounding box: only these can hit a body (slab test)."""
-        # A zero component becomes a tiny one of the same meaning: the test stays exact and free of NaN.
-        inverse = [1.0 / np.where(directions[:, k] == 0, 1e-30, directions[:, k]) for k in range(3)]
-        hit = np.zeros(len(origins), bool)
-        for lo, hi in self.boxes:
-            near, far = np.full(len(origins), -np.inf), np.full(len(origins), np.inf)
-            for k in range(3):
-                a, b = (lo[k] - origins[:, k]) * inverse[k], (hi[k] - origins[:, k]) * inverse[k]
-                np.maximum(near, np.minimum(a, b), out=near)
-                np.minimum(far, np.maximum(a, b), out=far)
-            hit |= (near <= far) & (far >= 0)
-        return hit
 
     def raycast(self, origins: np.ndarray, directions: np.ndarray):
-        # The wearer's own body surrounds the sensor, so any ray may hit a body: those through a body's box are
-        # cast against both bodies too (the others would miss them).
-        rays = np.concatenate([origins, directions], axis=1, dtype=np.float32)
-        a = self.static.cast_rays(o3d.core.Tensor(rays))
-        ta = a["t_hit"].numpy().astype(np.float64)
+        # The wearer's own body surrounds the sensor, so any ray may hit a body: every ray is cast against the two
+        # bodies too (their small BVH rejects a miss faster than a bounding-box pre-test could in numpy).
+        rays = o3d.core.Tensor(np.concatenate([origins, directions], axis=1, dtype=np.float32))
+        a, b = self.static.cast_rays(rays), self.dynamic.cast_rays(rays)
+        ta, tb = a["t_hit"].numpy(), b["t_hit"].numpy()
+        closer = np.flatnonzero(tb < ta)
         hit = a["primitive_ids"].numpy().astype(np.int64)
-        near = np.flatnonzero(self._may_hit_a_body(origins, directions))
-        b = self.dynamic.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays[near])))
-        tb = b["t_hit"].numpy().astype(np.float64)
-        body = b["geometry_ids"].numpy().astype(np.int64) + 1
-        closer = tb < ta[near]
-        hit[near[closer]] = BODY_ID_BASE * body[closer] + b["primitive_ids"].numpy().astype(np.int64)[closer]
-        ta[near[closer]] = tb[closer]
-        return ta, hit
+        body = b["geometry_ids"].numpy()[closer].astype(np.int64) + 1
+        hit[closer] = BODY_ID_BASE * body + b["primitive_ids"].numpy()[closer]
+        distance = ta.astype(np.float64)
+        distance[closer] = tb[closer]
+        return distance, hit
 
 
 def pn_studio_streams(out: Path, rig: dict, people: list[PersonMotion], body: BodyModel, rate_hz: float,
@@ -322,18 +303,22 @@ def simulate_capture(scene_name: str, duration_s: float, seed: int, out_dir: str
         mono, real = host_times(float(times[0]))
         log.metadata(meta_text, mono, real, serial=str(info.serial), init_id=info.init_id)  # fetched before the start
         next_meta = float(times[0]) + METADATA_EVERY_S
+        # Three stages in three threads, each a frame ahead of the next (Open3D and numpy work without the GIL):
+        # casting, measuring and encoding, logging here. The frames draw their noise from a generator of their own.
         frames = simulate_frames(info, lidar_pose_at, bodies.raycast, t_start=float(times[0]), n_frames=n_frames,
-                                 rng=rng, noise=LidarNoise(), first_frame_id=int(rng.integers(0, 65536)),
-                                 timestamp_offset_ns=SENSOR_CLOCK_START_NS, before_frame=bodies.place_bodies)
-        for frame in tqdm(frames, total=n_frames, desc=f"simulating {scene_name}", unit="frame",
-                          disable=not progress):
+                                 rng=rng.spawn(1)[0], noise=LidarNoise(), first_frame_id=int(rng.integers(0, 65536)),
+                                 timestamp_offset_ns=SENSOR_CLOCK_START_NS, before_frame=bodies.place_bodies,
+                                 cast_ahead=True)
+        encoded = run_ahead((frame, frame_packets(info, frame)) for frame in frames)
+        for frame, packets in tqdm(encoded, total=n_frames, desc=f"simulating {scene_name}", unit="frame",
+                                   disable=not progress):
             t_first = float(frame.column_time_s[0])
             if t_first >= next_meta:
                 write_others_until(t_first)
                 mono, real = host_times(t_first)
                 log.metadata(meta_text, mono, real, serial=str(info.serial), init_id=info.init_id)
                 next_meta += METADATA_EVERY_S
-            for c, packet in zip(range(0, info.columns_per_frame, info.columns_per_packet), frame_packets(info, frame)):
+            for c, packet in zip(range(0, info.columns_per_frame, info.columns_per_packet), packets):
                 t = float(frame.column_time_s[min(c + info.columns_per_packet - 1, info.columns_per_frame - 1)])
                 write_others_until(t)
                 mono, real = host_times(t)

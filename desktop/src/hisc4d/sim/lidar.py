@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -42,6 +44,7 @@ class LidarNoise:
     max_range_m: float = 120.0        # farther than this too
 
 
+T = TypeVar("T")
 NO_NOISE = LidarNoise(range_sigma_m=0.0, dropout_probability=0.0)
 
 
@@ -91,6 +94,45 @@ def column_times(info: SensorInfo, frame_start_s: float) -> np.ndarray:
     return frame_start_s + np.arange(w, dtype=np.float64) / (w * info.fps)
 
 
+def run_ahead(items: Iterator[T]) -> Iterator[T]:
+    """The items of `items`, the next one made in a worker thread while the caller works on the current one."""
+    with ThreadPoolExecutor(max_workers=1) as worker:
+        pending = worker.submit(next, items, None)
+        while (item := pending.result()) is not None:
+            pending = worker.submit(next, items, None)
+            yield item
+
+
+@dataclass
+class _CastFrame:
+    frame_start_s: float
+    column_time_s: np.ndarray   # (W,)
+    world_T_sensor: np.ndarray  # (W, 4, 4)
+    distance_m: np.ndarray      # (H, W) inf where the ray hits nothing
+    hit_id: np.ndarray          # (H, W) int64
+
+
+def _cast_frames(info: SensorInfo, rays: BeamRays, lidar_pose_at: PoseAt, raycast: RayCast, t_start: float,
+                 n_frames: int, before_frame: Callable[[float, np.ndarray], None] | None) -> Iterator[_CastFrame]:
+    h, w = info.pixels_per_column, info.columns_per_frame
+    # Column-major (W, H, 3) rays: one column shares one pose, so a column is one contiguous block of the product.
+    start_wh = np.ascontiguousarray(rays.start_m.transpose(1, 0, 2))
+    direction_wh = np.ascontiguousarray(rays.direction.transpose(1, 0, 2))
+    for k in range(n_frames):
+        frame_start = t_start + k / info.fps
+        times = column_times(info, frame_start)
+        if before_frame is not None:
+            before_frame(frame_start, times)
+        poses = np.asarray(lidar_pose_at(times), np.float64)
+        r_t = poses[:, :3, :3].transpose(0, 2, 1)
+        # The raycaster sees the rays in pixel order (row-major H, W), as the frame stores them.
+        origins = np.ascontiguousarray((start_wh @ r_t + poses[:, None, :3, 3]).transpose(1, 0, 2))
+        directions = np.ascontiguousarray((direction_wh @ r_t).transpose(1, 0, 2))
+        distance, hit = raycast(origins.reshape(-1, 3), directions.reshape(-1, 3))
+        yield _CastFrame(frame_start, times, poses, np.asarray(distance, np.float64).reshape(h, w),
+                         np.asarray(hit).astype(np.int64).reshape(h, w))
+
+
 def simulate_frames(
     info: SensorInfo,
     lidar_pose_at: PoseAt,
@@ -102,39 +144,30 @@ def simulate_frames(
     first_frame_id: int = 0,
     timestamp_offset_ns: int = 0,
     before_frame: Callable[[float, np.ndarray], None] | None = None,
+    cast_ahead: bool = False,
 ) -> Iterator[SimulatedFrame]:
     """Frames of the sensor moving along `lidar_pose_at` (world_T_sensor, the frame the decoder's points are in).
 
     `raycast` gets world ray origins and unit directions (N, 3) and returns hit distances (inf for none) and hit
     ids. `before_frame(frame_start_s, column_times_s)` is called before each frame's cast, for a caller that moves
-    bodies in its scene frame by frame.
+    bodies in its scene frame by frame. With `cast_ahead` the next frame is cast in a worker thread while this one
+    is measured and used (`raycast` and `before_frame` are then called from that thread, in frame order).
     """
     rng = rng if rng is not None else np.random.default_rng()
-    h, w = info.pixels_per_column, info.columns_per_frame
     rays = beam_rays(info)
-    measurement_id = np.arange(w, dtype=np.uint16)
-    for k in range(n_frames):
-        frame_start = t_start + k / info.fps
-        times = column_times(info, frame_start)
-        if before_frame is not None:
-            before_frame(frame_start, times)
-        poses = np.asarray(lidar_pose_at(times), np.float64)
-        rot, trans = poses[:, :3, :3], poses[:, :3, 3]
-        # Per column: (W, 3, 3) @ (W, 3, H), a batched product rather than a generic einsum.
-        origins = (rot @ rays.start_m.transpose(1, 2, 0)).transpose(2, 0, 1) + trans
-        directions = (rot @ rays.direction.transpose(1, 2, 0)).transpose(2, 0, 1)
-        distance, hit = raycast(origins.reshape(-1, 3), directions.reshape(-1, 3))
-        distance = np.asarray(distance, np.float64).reshape(h, w)
-        hit = np.asarray(hit).astype(np.int64).reshape(h, w)
-        range_mm = _measured_range_mm(info, rays, distance, rng, noise)
+    measurement_id = np.arange(info.columns_per_frame, dtype=np.uint16)
+    casts = _cast_frames(info, rays, lidar_pose_at, raycast, t_start, n_frames, before_frame)
+    for k, cast in enumerate(run_ahead(casts) if cast_ahead else casts):
+        range_mm = _measured_range_mm(info, rays, cast.distance_m, rng, noise)
+        hit = cast.hit_id
         hit[range_mm == 0] = -1
         yield SimulatedFrame(
             frame_id=(first_frame_id + k) & 0xFFFF,
             range_mm=range_mm,
-            timestamp_ns=np.round(times * 1e9).astype(np.uint64) + np.uint64(timestamp_offset_ns),
+            timestamp_ns=np.round(cast.column_time_s * 1e9).astype(np.uint64) + np.uint64(timestamp_offset_ns),
             measurement_id=measurement_id.copy(),
-            column_time_s=times,
-            world_T_sensor=poses,
+            column_time_s=cast.column_time_s,
+            world_T_sensor=cast.world_T_sensor,
             hit_id=hit,
         )
 
