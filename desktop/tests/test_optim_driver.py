@@ -1,4 +1,5 @@
-"""The driver's pieces that need no optimization run: the LiDAR-to-head offset and input checks."""
+"""The driver's pieces that need no optimization run: the skinning of vertex sets, the LiDAR-to-head offset and input
+checks."""
 
 from __future__ import annotations
 
@@ -9,12 +10,39 @@ import torch
 from hisc4d.body.layer import BodyModel
 from hisc4d.errors import HiscError
 from hisc4d.optim.driver import PersonInput, lidar_to_head
-from hisc4d.optim.kinematics import HEAD, BodyKinematics
+from hisc4d.optim.kinematics import HEAD, BodyKinematics, PerFrameSkin, root_rotation, skin_world
 
 
 @pytest.fixture(scope="module")
 def body() -> BodyModel:
     return BodyModel.load()
+
+
+def test_vertex_sets_skinned_as_one_product_match_the_body_model(body):
+    rng = np.random.default_rng(4)
+    k, betas = 5, rng.normal(0, 0.5, 10)
+    delta, initial = torch.as_tensor(rng.normal(0, 1, (k, 3))), torch.as_tensor(rng.normal(0, 1, (k, 3)))
+    rotation = root_rotation(delta, root_rotation(initial, torch.eye(3, dtype=torch.float64).expand(k, 3, 3))).float()
+    trans = torch.as_tensor(rng.normal(0, 1, (k, 3)), dtype=torch.float32)
+    body_pose = torch.as_tensor(rng.normal(0, 0.3, (k, 69)), dtype=torch.float32)
+    with torch.no_grad():
+        root = torch.as_tensor(np.stack([_rotvec(r) for r in rotation.numpy()]), dtype=torch.float32)
+        truth = body(torch.cat([root, body_pose], 1), torch.as_tensor(betas, dtype=torch.float32), trans)
+    kin = BodyKinematics.of(body, betas, torch.device("cpu"))
+    world = kin.world_transforms(kin.local_pose(body_pose), rotation, trans)
+    shared = torch.arange(0, kin.v_shaped.shape[0], 17)
+    assert torch.allclose(skin_world(world, kin.skin_matrix(shared)), truth.vertices[:, shared], atol=1e-5)
+    normals = torch.nn.functional.normalize(skin_world(world, kin.normal_matrix(shared)), dim=-1)
+    # blended rest normals, not recomputed from the posed faces: equal but where the random pose folds the skin
+    assert (normals * truth.vertex_normals[:, shared]).sum(-1).median() > 0.999
+    per_frame = torch.stack([torch.as_tensor(rng.choice(kin.v_shaped.shape[0], 40, replace=False)) for _ in range(k)])
+    got = skin_world(world, PerFrameSkin.of(kin.skin_matrix(per_frame)))
+    assert torch.allclose(got, truth.vertices.gather(1, per_frame[..., None].expand(-1, -1, 3)), atol=1e-5)
+
+
+def _rotvec(matrix: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_matrix(matrix).as_rotvec()
 
 
 def test_lidar_to_head_from_the_first_frame_matches_the_mount(body):

@@ -122,7 +122,7 @@ def test_self_penetration_depth_behind_the_other_region():
     normals = torch.zeros_like(verts)
     normals[..., 2] = 1.0
     pairs = [(torch.tensor([121, 122]), torch.arange(121))]
-    value = self_terms.self_penetration(verts, normals, pairs, self_terms.penetration_partners(verts, pairs))
+    value = self_terms.self_penetration(verts, normals, self_terms.penetration_partners(verts, pairs))
     assert value.item() == pytest.approx(0.01)  # only the vertex 1 cm behind region B, in both frames, / k
     value.backward()
     assert (verts.grad[:, 121, 2] < 0).all()  # descent pushes it out along the normal

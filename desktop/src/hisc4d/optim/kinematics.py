@@ -2,11 +2,15 @@
 chosen vertices only, and the rigid placement by the global rotation and translation.
 
 Splitting the root off lets stages 1 and 2 (translation, global rotation) skin the body once per stage and move it
-rigidly at every iteration; only stage 3 pays for skinning at every iteration.
+rigidly at every iteration; only stage 3 pays for skinning at every iteration. There, skinning a vertex set is one
+matrix product: x_v = sum_j w_vj A_j [r_v; 1] = (w_v (x) [r_v; 1]) . vec(A), with the constant (N, 24 * 4) matrix of
+w_vj [r_v; 1] (`skin_matrix`) and the per-frame world transforms A_j (rotation and translation folded in), so that the
+backward pass is one matrix product too.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,21 +63,71 @@ class BodyKinematics:
         joints, skin = rigid_chain(axis_angle_to_matrix(pose), self.rest_joints.expand(k, -1, -1), self.parents)
         return LocalPose(joints, skin[:, :, :3, :3], skin[:, :, :3, :].reshape(k, 24, 12))
 
-    def skin_points(self, local: LocalPose, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Skinned positions and normals (K, N, 3) of vertices `index`: (N,) for every frame or (K, N) per frame."""
+    def skin_matrix(self, index: torch.Tensor) -> torch.Tensor:
+        """(..., N, 96) rows w_vj [r_v; 1] (joint-major) of vertices `index` ((N,) or (K, N)), for `skin_world`."""
         w = self.weights[index]
-        if index.ndim == 1:
-            blended = torch.matmul(w, local.skin)  # (K, N, 12)
-        else:
-            blended = torch.bmm(w, local.skin)
-        blended = blended.view(*blended.shape[:2], 3, 4)
-        rest, normal = self.v_shaped[index], self.rest_normals[index]
-        if index.ndim == 1:
-            rest, normal = rest.expand(blended.shape[0], -1, -1), normal.expand(blended.shape[0], -1, -1)
-        rot = blended[..., :3]
-        x = (rot * rest[:, :, None, :]).sum(-1) + blended[..., 3]
-        n = torch.nn.functional.normalize((rot * normal[:, :, None, :]).sum(-1), dim=-1)
-        return x, n
+        rest = torch.cat([self.v_shaped[index], torch.ones_like(self.v_shaped[index][..., :1])], -1)
+        return (w[..., :, None] * rest[..., None, :]).flatten(-2)
+
+    def normal_matrix(self, index: torch.Tensor) -> torch.Tensor:
+        """(..., N, 72) rows w_vj n_v of the rest normals, for `skin_world` (normals)."""
+        return (self.weights[index][..., :, None] * self.rest_normals[index][..., None, :]).flatten(-2)
+
+    def world_transforms(self, local: LocalPose, rotation: torch.Tensor, trans: torch.Tensor) -> torch.Tensor:
+        """(K, 24, 3, 4) skinning transforms in the world: the root's rotation about the rest pelvis and the
+        translation composed onto each joint's."""
+        skin = local.skin.view(-1, 24, 3, 4)
+        rot = rotation[:, None] @ skin[..., :3]
+        shift = self.pelvis + trans - (rotation @ self.pelvis[:, None])[..., 0]
+        moved = (rotation[:, None] @ skin[..., 3:])[..., 0] + shift[:, None]
+        return torch.cat([rot, moved[..., None]], -1)
+
+
+class FrameSkin(torch.autograd.Function):
+    """Skinning of a different vertex set in every frame as one sparse product: rows (frame, vertex), columns
+    (frame, joint, component), the non-zero w_vj [r_v; 1] only (a vertex has 2.3 weighted joints on average, not
+    24). Built once per stage; its transpose is kept for the backward pass."""
+
+    @staticmethod
+    def forward(ctx, blocks: torch.Tensor, matrix: torch.Tensor, transposed: torch.Tensor) -> torch.Tensor:
+        ctx.transposed = transposed
+        return matrix @ blocks
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        return ctx.transposed @ grad, None, None
+
+
+@dataclass
+class PerFrameSkin:
+    matrix: torch.Tensor      # sparse CSR (K * N, K * 96)
+    transposed: torch.Tensor  # sparse CSR (K * 96, K * N)
+    shape: tuple[int, int]    # (K, N)
+
+    @classmethod
+    def of(cls, dense: torch.Tensor) -> "PerFrameSkin":
+        """From (K, N, 96) rows of `BodyKinematics.skin_matrix` of a per-frame index."""
+        k, n, width = dense.shape
+        frame, vertex, column = torch.nonzero(dense, as_tuple=True)
+        rows, cols = frame * n + vertex, frame * width + column
+        coo = torch.sparse_coo_tensor(torch.stack([rows, cols]), dense[frame, vertex, column], (k * n, k * width),
+                                      check_invariants=False)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta", UserWarning)
+            return cls(coo.to_sparse_csr(), coo.t().coalesce().to_sparse_csr(), (k, n))
+
+
+def skin_world(transforms: torch.Tensor, matrix: torch.Tensor | PerFrameSkin) -> torch.Tensor:
+    """(K, N, 3) world points of a vertex set: transforms (K, 24, 3, 4) from `world_transforms`, matrix (N, 96) from
+    `skin_matrix` (the same vertices in every frame: one dense product over all frames) or a `PerFrameSkin`; with
+    (N, 72) from `normal_matrix`, the (unnormalised) normals."""
+    k = transforms.shape[0]
+    if isinstance(matrix, PerFrameSkin):
+        blocks = transforms.transpose(-1, -2).reshape(k * 96, 3)
+        return FrameSkin.apply(blocks, matrix.matrix, matrix.transposed).view(*matrix.shape, 3)
+    width = matrix.shape[-1] // 24
+    blocks = transforms[..., :width].transpose(-1, -2).reshape(k, 24 * width, 3)
+    return (matrix @ blocks.permute(1, 0, 2).reshape(24 * width, 3 * k)).view(-1, k, 3).transpose(0, 1)
 
 
 def root_rotation(delta: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
@@ -84,8 +138,5 @@ def root_rotation(delta: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
 
 def place(x_local: torch.Tensor, rotation: torch.Tensor, trans: torch.Tensor, pelvis: torch.Tensor) -> torch.Tensor:
     """World positions (K, N, 3): SMPL turns the body about its rest pelvis, then translates it."""
-    return torch.einsum("kij,knj->kni", rotation, x_local - pelvis) + pelvis + trans[:, None]
-
-
-def turn(n_local: torch.Tensor, rotation: torch.Tensor) -> torch.Tensor:
-    return torch.einsum("kij,knj->kni", rotation, n_local)
+    shift = pelvis + trans - (rotation @ pelvis[:, None])[..., 0]
+    return torch.baddbmm(shift[:, None], x_local, rotation.transpose(1, 2))

@@ -33,20 +33,37 @@ def _closest_signed(scene: o3d.t.geometry.RaycastingScene, normals: np.ndarray, 
 
 
 def _trilinear(values: torch.Tensor, base: torch.Tensor, strides: tuple[int, int, int], cell: torch.Tensor,
-               frac: torch.Tensor) -> torch.Tensor:
-    """Interpolate values[base + cell . strides + corner] over the 8 corners of each cell."""
+               frac: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Interpolate values[base + cell . strides + corner] over the 8 corners of each cell (one gather), and the
+    value's derivative by frac (P, 3)."""
     sx, sy, sz = strides
     start = base + cell[:, 0] * sx + cell[:, 1] * sy + cell[:, 2] * sz
-    fx, fy, fz = frac.unbind(-1)
-    out = 0.0
-    for dx in (0, 1):
-        wx = fx if dx else 1 - fx
-        for dy in (0, 1):
-            wy = fy if dy else 1 - fy
-            for dz in (0, 1):
-                wz = fz if dz else 1 - fz
-                out = out + wx * wy * wz * values[start + dx * sx + dy * sy + dz * sz]
-    return out
+    corners = torch.tensor([dx * sx + dy * sy + dz * sz for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)],
+                           device=start.device)
+    c = values[start[:, None] + corners].view(-1, 2, 2, 2)  # [x, y, z]
+    fx, fy, fz = frac[:, 0, None, None], frac[:, 1, None], frac[:, 2:]
+    cx, dcx = c[:, 0] + fx * (c[:, 1] - c[:, 0]), c[:, 1] - c[:, 0]           # (P, 2, 2) over y, z
+    cxy, dxy_dy = cx[:, 0] + fy * (cx[:, 1] - cx[:, 0]), cx[:, 1] - cx[:, 0]  # (P, 2) over z
+    dxy_dx = dcx[:, 0] + fy * (dcx[:, 1] - dcx[:, 0])
+    value = cxy[:, 0] + fz[:, 0] * (cxy[:, 1] - cxy[:, 0])
+    lerp_z = lambda a: a[:, 0] + fz[:, 0] * (a[:, 1] - a[:, 0])
+    grad = torch.stack([lerp_z(dxy_dx), lerp_z(dxy_dy), cxy[:, 1] - cxy[:, 0]], -1)
+    return value, grad
+
+
+class _Lookup(torch.autograd.Function):
+    """s(x) with its gradient taken in the forward pass: one autograd node instead of some forty per lookup."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, field: "SceneField") -> torch.Tensor:
+        value, grad = field._value_and_gradient(x.detach())
+        ctx.save_for_backward(grad)
+        return value
+
+    @staticmethod
+    def backward(ctx, grad_out: torch.Tensor):
+        (grad,) = ctx.saved_tensors
+        return grad_out[:, None] * grad, None
 
 
 @dataclass
@@ -108,21 +125,33 @@ class SceneField:
         nearest border value."""
         shape = x.shape[:-1]
         p = x.reshape(-1, 3)
+        if p.requires_grad:
+            return _Lookup.apply(p, self).reshape(shape)
+        return self._value_and_gradient(p)[0].reshape(shape)
+
+    def _value_and_gradient(self, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """s and ds/dx of (P, 3) points: fine nodes where the block has them, else the block corners."""
         nb = torch.tensor(self.blocks, device=p.device)
+        top = (nb * self.block).to(p.dtype) - 1e-4
         g = (p - self.origin.to(p.dtype)) / self.voxel  # fine voxel units
-        g = torch.minimum(torch.clamp(g, min=0.0), (nb * self.block).to(p.dtype) - 1e-4)
-        b = torch.div(g.detach(), self.block, rounding_mode="floor").long()
+        inside = ((g >= 0) & (g <= top)).to(p.dtype)  # clamped coordinates have no gradient
+        g = torch.minimum(torch.clamp(g, min=0.0), top)
+        b = torch.div(g, self.block, rounding_mode="floor").long()
         bid = self.table[(b[:, 0] * nb[1] + b[:, 1]) * nb[2] + b[:, 2]]
-        # coarse: block-corner nodes
-        gc = g / self.block
-        coarse = _trilinear(self.coarse.to(p.dtype), torch.zeros_like(bid),
-                            (int((nb[1] + 1) * (nb[2] + 1)), int(nb[2] + 1), 1), b, gc - b)
-        has_fine = bid >= 0
-        if not bool(has_fine.any()):
-            return coarse.reshape(shape)
+        # every point through the fine nodes (most are in fine blocks), those without them again through the coarse
         n1 = self.block + 1
-        local = g - b * self.block
-        cell = torch.clamp(local.detach().floor().long(), 0, self.block - 1)
-        fine = _trilinear(self.fine.to(p.dtype), torch.clamp(bid, min=0) * n1 ** 3, (n1 * n1, n1, 1), cell,
-                          local - cell)
-        return torch.where(has_fine, fine, coarse).reshape(shape)
+        if self.fine.numel():
+            local = g - b * self.block
+            cell = torch.clamp(local.floor().long(), 0, self.block - 1)
+            value, grad = _trilinear(self.fine.to(p.dtype), torch.clamp(bid, min=0) * n1 ** 3, (n1 * n1, n1, 1),
+                                     cell, local - cell)
+            grad = grad / self.voxel
+        else:
+            value, grad = p.new_empty(len(p)), p.new_empty(len(p), 3)
+        coarse = torch.nonzero(bid < 0).squeeze(1)
+        if len(coarse):
+            bc = b[coarse]
+            v, d = _trilinear(self.coarse.to(p.dtype), torch.zeros_like(bc[:, 0]),
+                              (int((nb[1] + 1) * (nb[2] + 1)), int(nb[2] + 1), 1), bc, g[coarse] / self.block - bc)
+            value[coarse], grad[coarse] = v, d / (self.voxel * self.block)
+        return value, grad * inside

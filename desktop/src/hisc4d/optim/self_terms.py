@@ -42,30 +42,38 @@ def pose_prior(body_pose: torch.Tensor, imu_pose: torch.Tensor, iteration: int) 
 
 
 def penetration_partners(vertices: torch.Tensor, region_pairs: list[tuple[torch.Tensor, torch.Tensor]],
-                         max_distance: float = 0.1) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """For each pair (A, B) of regions: b = argmin_{b in B} ||a - b|| of every a in A, (k, |A|) indices into B, and
-    whether b is within `max_distance` (no gradient; refreshed now and then, not at every iteration)."""
-    out = []
+                         max_distance: float = 0.1) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """For each pair (A, B) of regions and frame i: b = argmin_{b in B} ||a - b|| of every a in A, kept where b is
+    within `max_distance` (a distant region's nearest vertex says nothing about inside): flat (frame, a, b) indices
+    into vertices (k, N, 3). No gradient; refreshed now and then, not at every iteration."""
+    frames, inner, outer = [], [], []
+    distances = {}
     with torch.no_grad():
         for ia, ib in region_pairs:
-            dist, nearest = torch.cdist(vertices[:, ia], vertices[:, ib]).min(-1)
-            out.append((nearest, dist < max_distance))
-    return out
+            # a pair and its reverse share one distance matrix
+            d = distances.pop((id(ib), id(ia)), None)
+            d = d.transpose(1, 2) if d is not None else torch.cdist(vertices[:, ia], vertices[:, ib])
+            distances[(id(ia), id(ib))] = d
+            dist, nearest = d.min(-1)
+            f, j = torch.nonzero(dist < max_distance, as_tuple=True)
+            frames.append(f)
+            inner.append(ia[j])
+            outer.append(ib[nearest[f, j]])
+    return torch.cat(frames), torch.cat(inner), torch.cat(outer)
 
 
 def self_penetration(vertices: torch.Tensor, normals: torch.Tensor,
-                     region_pairs: list[tuple[torch.Tensor, torch.Tensor]],
-                     partners: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+                     partners: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
     """L_pen = 1/k sum_{i=1}^{k} sum_{(A,B)} sum_{a in A} max(0, (b - a) . n_b),  b = argmin_{b in B} ||a - b||
 
-    A, B: vertex sets of two body regions (indices into vertices (k, N, 3)), n_b the outward unit normal at b, b
-    from `penetration_partners`. a is inside region B when it lies behind b's surface. The paper writes
-    (a - b) . n_b, which penalises the same pairs with inward normals. Pairs farther apart than the partners'
-    `max_distance` are not penetrations (the nearest vertex of a distant region says nothing about inside)."""
-    total = vertices.new_zeros(())
-    for (ia, ib), (nearest, near) in zip(region_pairs, partners):
-        a, b, nb = vertices[:, ia], vertices[:, ib], normals[:, ib]
-        idx = nearest[..., None].expand(-1, -1, 3)
-        depth = ((b.gather(1, idx) - a) * nb.gather(1, idx)).sum(-1)
-        total = total + (torch.relu(depth) * near).sum()
-    return total / vertices.shape[0]
+    A, B: vertex sets of two body regions in vertices (k, N, 3), n_b the outward normal at b (normals (k, N, 3),
+    made unit here: only at the b of a pair); the pairs (frame, a, b) from `penetration_partners`. a is inside region
+    B when it lies behind b's surface. The paper writes (a - b) . n_b, which penalises the same pairs with inward
+    normals."""
+    frame, a, b = partners
+    n = vertices.shape[1]
+    flat_v, flat_n = vertices.reshape(-1, 3), normals.reshape(-1, 3)
+    at_b = frame * n + b
+    n_b = torch.nn.functional.normalize(flat_n.index_select(0, at_b), dim=-1)
+    depth = ((flat_v.index_select(0, at_b) - flat_v.index_select(0, frame * n + a)) * n_b).sum(-1)
+    return torch.relu(depth).sum() / vertices.shape[0]

@@ -14,7 +14,7 @@ import torch
 
 from hisc4d.optim import physical, scene, self_terms, smooth
 from hisc4d.optim.config import OptimConfig
-from hisc4d.optim.kinematics import HEAD, BodyKinematics, LocalPose, place, root_rotation, turn
+from hisc4d.optim.kinematics import HEAD, BodyKinematics, PerFrameSkin, place, root_rotation, skin_world
 from hisc4d.optim.lidar_view import nearest_in_frame, pack, visible_at_lidar_resolution
 from hisc4d.optim.scene_field import SceneField
 from hisc4d.optim.subsets import LossVertices
@@ -46,6 +46,10 @@ class WindowResult:
 
 
 class WindowProblem:
+    """The loss of one window. Each term skins only the vertices it needs, as one matrix product per vertex set
+    (`kinematics.skin_world`): the feet and the L_coll vertices near the scene (one field lookup), the L_pen regions
+    with their normals, the visible vertices of L_v2p / L_p2m. Stages 1 and 2 skin them once and move them rigidly."""
+
     def __init__(self, kin: BodyKinematics, loss_vertices: LossVertices, field_: SceneField, config: OptimConfig,
                  data: WindowInput, rng: np.random.Generator):
         self.kin, self.lv, self.field, self.cfg, self.data, self.rng = kin, loss_vertices, field_, config, data, rng
@@ -54,8 +58,20 @@ class WindowProblem:
         self.free_trans = data.trans[n:].clone().requires_grad_()
         self.free_delta = torch.zeros(k - n, 3, dtype=data.trans.dtype, device=data.trans.device, requires_grad=True)
         self.free_body = data.body_pose[n:].clone().requires_grad_()
-        self.all_index = torch.arange(kin.v_shaped.shape[0], device=data.trans.device)
+        lv = loss_vertices
+        self.feet = torch.cat([lv.index[lv.left_foot], lv.index[lv.right_foot]])
+        self.n_left = lv.left_foot.numel()
+        # L_pen's regions as one vertex set, the pairs as positions in it
+        pen = torch.unique(torch.cat([torch.cat([a, b]) for a, b in lv.region_pairs]))
+        self.pen_pairs = [tuple(torch.searchsorted(pen, r) for r in pair) for pair in self._distinct(lv.region_pairs)]
+        self.pen_skin, self.pen_normals = kin.skin_matrix(lv.index[pen]), kin.normal_matrix(lv.index[pen])
         self.visible = None
+
+    @staticmethod
+    def _distinct(pairs):
+        """The pairs with each region tensor mapped once, so a pair and its reverse still share tensors."""
+        mapped = {}
+        return [tuple(mapped.setdefault(id(r), r) for r in pair) for pair in pairs]
 
     # -- the current motion -------------------------------------------------------------------------------------
     def trans(self) -> torch.Tensor:
@@ -68,28 +84,23 @@ class WindowProblem:
     def body_pose(self) -> torch.Tensor:
         return torch.cat([self.data.body_pose[: self.data.fixed], self.free_body])
 
-    def _local(self) -> tuple[LocalPose, torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        local = self.kin.local_pose(self.body_pose())
-        x, n = self.kin.skin_points(local, self.lv.index)
-        seen = self.kin.skin_points(local, self.visible)[0] if self.visible is not None else None
-        return local, x, n, seen
-
     def _world_mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """All vertices and normals, world, of the current motion (no gradient)."""
+        everything = torch.arange(self.kin.v_shaped.shape[0], device=self.data.trans.device)
+        skin, normal = self.kin.skin_matrix(everything), self.kin.normal_matrix(everything)
         with torch.no_grad():
             rot, trans, body = self.rotation(), self.trans(), self.body_pose()
             vs, ns = [], []
             for s in range(0, self.k, SKIN_CHUNK):
                 sl = slice(s, s + SKIN_CHUNK)
-                local = self.kin.local_pose(body[sl])
-                x, n = self.kin.skin_points(local, self.all_index)
-                vs.append(place(x, rot[sl], trans[sl], self.kin.pelvis).cpu().numpy())
-                ns.append(turn(n, rot[sl]).cpu().numpy())
+                world = self.kin.world_transforms(self.kin.local_pose(body[sl]), rot[sl], trans[sl])
+                vs.append(skin_world(world, skin).cpu().numpy())
+                ns.append(torch.nn.functional.normalize(skin_world(world, normal), dim=-1).cpu().numpy())
         return np.concatenate(vs), np.concatenate(ns)
 
     # -- what is chosen at the start of a stage ------------------------------------------------------------------
     def _start_stage(self) -> None:
-        d, cfg = self.data, self.cfg
+        d, cfg, lv, k = self.data, self.cfg, self.lv, self.k
         self.visible = None
         if d.points is not None:
             verts, normals = self._world_mesh()
@@ -99,14 +110,30 @@ class WindowProblem:
             self.visible = torch.as_tensor(idx, device=d.trans.device)
             self.visible_mask = torch.as_tensor(mask, device=d.trans.device)
         with torch.no_grad():
-            local, x, n, seen = self._local()
-            self.cached = (local, x, n, seen)
-            verts = place(x, self.rotation(), self.trans(), self.kin.pelvis)
-            self.stable = self_terms.stable_feet(verts[:, self.lv.left_foot], verts[:, self.lv.right_foot],
-                                                 cfg.stable_foot_move_m)
+            local = self.kin.local_pose(self.body_pose())
+            world = self.kin.world_transforms(local, self.rotation(), self.trans())
+            feet = skin_world(world, self.kin.skin_matrix(self.feet))
+            self.stable = self_terms.stable_feet(feet[:, : self.n_left], feet[:, self.n_left:], cfg.stable_foot_move_m)
             # L_coll only where a vertex can reach the scene within the stage: the others add exactly 0
-            s0 = self.field.signed_distance(verts[:, self.lv.collision])
-            self.coll_active = torch.nonzero((s0 < cfg.collision_margin_m).reshape(-1)).squeeze(1)
+            collision = lv.index[lv.collision]
+            s0 = self.field.signed_distance(skin_world(world, self.kin.skin_matrix(collision)))
+            near = s0 < cfg.collision_margin_m
+            columns = torch.nonzero(near.any(0)).squeeze(1)
+            frame, column = torch.nonzero(near[:, columns], as_tuple=True)
+            width = self.feet.numel() + columns.numel()
+            # the contact set: both feet, then the collision vertices near the scene in some frame
+            self.contact_skin = self.kin.skin_matrix(torch.cat([self.feet, collision[columns]]))
+            frames = torch.arange(k, device=d.trans.device)[:, None] * width
+            left = torch.arange(self.n_left, device=frames.device)
+            right = torch.arange(self.n_left, self.feet.numel(), device=frames.device)
+            self.lookup = torch.cat([(frames + left).reshape(-1), (frames + right).reshape(-1),
+                                     frame * width + self.feet.numel() + column])
+            self.visible_skin = None if self.visible is None else PerFrameSkin.of(self.kin.skin_matrix(self.visible))
+            # stages 1 and 2 move these rigidly
+            rest = self.kin.world_transforms(local, torch.eye(3, dtype=local.joints.dtype, device=frames.device)
+                                             .expand(k, 3, 3), torch.zeros_like(self.data.trans))
+            self.cached = (local, skin_world(rest, self.contact_skin),
+                           skin_world(rest, self.visible_skin) if self.visible is not None else None)
 
     def _assign(self, seen_world: torch.Tensor) -> None:
         d = self.data
@@ -116,16 +143,22 @@ class WindowProblem:
 
     # -- the loss -----------------------------------------------------------------------------------------------
     def terms(self, stage: int, iteration: int) -> dict[str, torch.Tensor]:
-        d, cfg, lv = self.data, self.cfg, self.lv
+        d, cfg, k = self.data, self.cfg, self.k
         trans, rot = self.trans(), self.rotation()
-        local, x, n, seen = self._local() if stage == 3 else self.cached
-        joints = place(local.joints, rot, trans, self.kin.pelvis)
-        verts = place(x, rot, trans, self.kin.pelvis)
-        left, right = verts[:, lv.left_foot], verts[:, lv.right_foot]
-        nl, nr = left.shape[1], right.shape[1]
-        near = verts[:, lv.collision].reshape(-1, 3)[self.coll_active]
-        s = self.field.signed_distance(torch.cat([left.reshape(-1, 3), right.reshape(-1, 3), near]))
-        k = verts.shape[0]
+        pelvis = self.kin.pelvis
+        if stage == 3:
+            local = self.kin.local_pose(self.body_pose())
+            world = self.kin.world_transforms(local, rot, trans)
+            contact = skin_world(world, self.contact_skin)
+            seen = skin_world(world, self.visible_skin) if self.visible is not None else None
+        else:
+            local, contact_local, seen_local = self.cached
+            contact = place(contact_local, rot, trans, pelvis)
+            seen = place(seen_local, rot, trans, pelvis) if seen_local is not None else None
+        joints = place(local.joints, rot, trans, pelvis)
+        nl, nr = self.n_left, self.feet.numel() - self.n_left
+        left, right = contact[:, :nl], contact[:, nl:nl + nr]
+        s = self.field.signed_distance(contact.reshape(-1, 3).index_select(0, self.lookup))
         out = {
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
@@ -139,19 +172,19 @@ class WindowProblem:
             body = self.body_pose()
             out["pose"] = smooth.pose_smoothness(body)
             out["prior"] = self_terms.pose_prior(body, d.imu_body_pose, iteration)
+            pen = skin_world(world, self.pen_skin)
             if (iteration - 1) % cfg.reassign_every == 0:
-                self.partners = self_terms.penetration_partners(verts, lv.region_pairs)
-            out["pen"] = self_terms.self_penetration(verts, turn(n, rot), lv.region_pairs, self.partners)
+                self.partners = self_terms.penetration_partners(pen, self.pen_pairs)
+            out["pen"] = self_terms.self_penetration(pen, skin_world(world, self.pen_normals), self.partners)
         if d.lidar_position is not None:
             head_rot = rot @ local.rotations[:, HEAD]
             out["l2h"] = physical.lidar_head(d.lidar_position, head_rot, joints[:, HEAD], d.lidar_to_head)
         if seen is not None:
-            seen_world = place(seen, rot, trans, self.kin.pelvis)
             if (iteration - 1) % cfg.reassign_every == 0:
-                self._assign(seen_world)
-            out["v2p"] = physical.vertices_to_points(seen_world, self.v2p_mask, self.v2p_target)
+                self._assign(seen)
+            out["v2p"] = physical.vertices_to_points(seen, self.v2p_mask, self.v2p_target)
             if stage >= cfg.p2m_from_stage:
-                nearest = seen_world.gather(1, self.p2m_index[..., None].expand(-1, -1, 3))
+                nearest = seen.gather(1, self.p2m_index[..., None].expand(-1, -1, 3))
                 out["p2m"] = physical.points_to_mesh(d.points, self.p2m_mask, nearest, cfg.p2m_threshold)
         return {name: cfg.weight(name) * value for name, value in out.items()}
 
