@@ -35,6 +35,9 @@ RegistrationResult register_scan(const Points& points, const VoxelMap& map, cons
   const double kappa2 = kappa * kappa;
   const double point_info = 1.0 / (o.point_sigma_m * o.point_sigma_m);
   const double gravity_info = 1.0 / (o.gravity_sigma * o.gravity_sigma);
+  const double research2 = o.research_distance_m * o.research_distance_m;
+  std::vector<std::optional<Plane>> planes(points.size());
+  Points searched_at(points.size());
   for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
     Mat6 h = Mat6::Zero();
     Vec6 g = Vec6::Zero();
@@ -42,12 +45,18 @@ RegistrationResult register_scan(const Points& points, const VoxelMap& map, cons
     double residual_sum = 0.0;
     const Mat3 r = result.pose.linear();
     const Vec3 t = result.pose.translation();
-    for (const Vec3& p : points) {
-      const Vec3 rp = r * p;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const Vec3 rp = r * points[i];
       const Vec3 q = rp + t;
-      const Plane* plane = map.plane_near(q, max_distance_m);
+      // The neighbours' plane holds while the point stays near where it was searched.
+      if (iteration == 0 || (q - searched_at[i]).squaredNorm() > research2) {
+        planes[i] = map.plane_near(q, max_distance_m);
+        searched_at[i] = q;
+      }
+      const std::optional<Plane>& plane = planes[i];
       if (!plane) continue;
       const double e = plane->normal.dot(q - plane->centroid);
+      if (std::abs(e) >= max_distance_m) continue;
       const double s = kappa2 + e * e;
       const double w = point_info * kappa2 * kappa2 / (s * s);
       Vec6 j;

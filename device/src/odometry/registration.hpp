@@ -14,6 +14,7 @@ struct RegistrationOptions {
   int max_iterations = 12;
   double convergence = 1e-4;            // |increment| (rad and m) that ends the iterations
   double point_sigma_m = 0.05;          // plane distance noise
+  double research_distance_m = 0.05;    // a point moved farther than this by an iteration has its plane searched again
   double gravity_sigma = 0.05;          // of the up axis (unit vector); weak: the map holds the tilt
   // A translation direction whose information from the points is below this fraction of the best constrained
   // one is degenerate (a corridor's length): reported, and the IMU's prior is what holds it.

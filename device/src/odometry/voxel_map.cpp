@@ -2,48 +2,42 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace hisc::odometry {
 
-void VoxelMap::refit(Voxel& v) const {
-  v.planar = false;
-  if (v.count < options_.min_points_for_plane) return;
-  const Vec3 mean = v.sum / v.count;
-  const Mat3 cov = v.sum_outer / v.count - mean * mean.transpose();
-  const Eigen::SelfAdjointEigenSolver<Mat3> eig(cov);
-  const Vec3 ev = eig.eigenvalues().cwiseMax(0.0);  // ascending
-  if (ev(1) <= 0.0 || ev(0) > options_.max_plane_thickness * options_.max_plane_thickness * ev(1)) return;
-  v.plane.centroid = v.anchor + mean;
-  v.plane.normal = eig.eigenvectors().col(0);
-  v.planar = true;
-}
+namespace {
+
+constexpr int kMaxNeighbours = 8;
+
+}  // namespace
 
 void VoxelMap::insert(const Points& world_points, int64_t scan_index) {
   if (first_scan_ < 0) first_scan_ = scan_index;
-  std::vector<Voxel*> touched;
+  const float spacing2 = float(options_.min_point_spacing_m * options_.min_point_spacing_m);
   for (const Vec3& p : world_points) {
     auto [it, fresh] = voxels_.try_emplace(key(p));
     Voxel& v = it->second;
     if (fresh) {
-      v.anchor = p;
       v.first_seen = scan_index;
+      v.points.reserve(size_t(options_.max_points_per_voxel));
     }
     v.last_seen = scan_index;
-    if (v.count >= options_.max_points_per_voxel) continue;
-    const Vec3 d = p - v.anchor;
-    v.sum += d;
-    v.sum_outer += d * d.transpose();
-    if (touched.empty() || touched.back() != &v) touched.push_back(&v);
-    ++v.count;
+    if (int(v.points.size()) >= options_.max_points_per_voxel) continue;
+    const Eigen::Vector3f q = p.cast<float>();
+    const bool crowded = std::any_of(v.points.begin(), v.points.end(),
+                                     [&](const Eigen::Vector3f& m) { return (m - q).squaredNorm() < spacing2; });
+    if (!crowded) v.points.push_back(q);
   }
-  for (Voxel* v : touched) refit(*v);
 }
 
 void VoxelMap::prune(const Vec3& origin) {
   const double max2 = options_.max_distance_m * options_.max_distance_m;
+  const Vec3 half = Vec3::Constant(0.5 * options_.voxel_size_m);
   for (auto it = voxels_.begin(); it != voxels_.end();) {
-    if ((it->second.anchor - origin).squaredNorm() > max2)
+    const Vec3 centre = it->first.cast<double>() * options_.voxel_size_m + half;
+    if ((centre - origin).squaredNorm() > max2)
       it = voxels_.erase(it);
     else
       ++it;
@@ -63,33 +57,55 @@ void VoxelMap::prune(const Vec3& origin) {
   }
 }
 
-const Plane* VoxelMap::plane_near(const Vec3& p, double max_distance) const {
+std::optional<Plane> VoxelMap::plane_near(const Vec3& p, double max_distance) const {
+  const int k = std::clamp(options_.plane_neighbours, 3, kMaxNeighbours);
+  // The 2 x 2 x 2 voxels whose shared corner is nearest to p hold every map point within half a voxel of it.
   const Vec3 scaled = p / options_.voxel_size_m;
-  const Eigen::Vector3d floor = scaled.array().floor();
-  const VoxelKey k = floor.cast<int>();
-  const Vec3 frac = scaled - floor;
-  const double reach2 = options_.voxel_size_m * options_.voxel_size_m;
-  const Plane* best = nullptr;
-  double best_distance = max_distance;
-  auto consider = [&](const VoxelKey& key) {
-    const auto it = voxels_.find(key);
-    if (it == voxels_.end() || !usable(it->second)) return;
-    const Plane& plane = it->second.plane;
-    const Vec3 d = p - plane.centroid;
-    if (d.squaredNorm() > reach2) return;
-    const double distance = std::abs(plane.normal.dot(d));
-    if (distance < best_distance) {
-      best_distance = distance;
-      best = &plane;
-    }
-  };
-  consider(k);
-  for (int axis = 0; axis < 3; ++axis) {
-    VoxelKey n = k;
-    n(axis) += frac(axis) < 0.5 ? -1 : 1;
-    consider(n);
+  const VoxelKey low = (scaled.array() - 0.5).floor().cast<int>();
+  const Eigen::Vector3f q = p.cast<float>();
+  std::array<float, kMaxNeighbours> best_d2;
+  std::array<const Eigen::Vector3f*, kMaxNeighbours> best{};
+  best_d2.fill(float(options_.max_neighbour_distance_m * options_.max_neighbour_distance_m));
+  int found = 0;
+  for (int dx = 0; dx < 2; ++dx)
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dz = 0; dz < 2; ++dz) {
+        const auto it = voxels_.find(low + VoxelKey(dx, dy, dz));
+        if (it == voxels_.end() || !usable(it->second)) continue;
+        for (const Eigen::Vector3f& m : it->second.points) {
+          const float d2 = (m - q).squaredNorm();
+          if (d2 >= best_d2[size_t(k - 1)]) continue;
+          int i = std::min(found, k - 1);  // insertion into the sorted k nearest
+          while (i > 0 && best_d2[size_t(i - 1)] > d2) {
+            best_d2[size_t(i)] = best_d2[size_t(i - 1)];
+            best[size_t(i)] = best[size_t(i - 1)];
+            --i;
+          }
+          best_d2[size_t(i)] = d2;
+          best[size_t(i)] = &m;
+          found = std::min(found + 1, k);
+        }
+      }
+  if (found < k) return std::nullopt;
+  Vec3 mean = Vec3::Zero();
+  for (int i = 0; i < k; ++i) mean += best[size_t(i)]->cast<double>();
+  mean /= k;
+  Mat3 cov = Mat3::Zero();
+  for (int i = 0; i < k; ++i) {
+    const Vec3 d = best[size_t(i)]->cast<double>() - mean;
+    cov += d * d.transpose();
   }
-  return best;
+  cov /= k;
+  Eigen::SelfAdjointEigenSolver<Mat3> eig;
+  eig.computeDirect(cov);
+  const Vec3 ev = eig.eigenvalues().cwiseMax(0.0);  // ascending
+  const double thickness = options_.max_plane_thickness_m, extent = options_.min_plane_extent_m;
+  if (ev(0) > thickness * thickness || ev(1) < extent * extent) return std::nullopt;
+  Plane plane;
+  plane.centroid = mean;
+  plane.normal = eig.eigenvectors().col(0).normalized();
+  if (std::abs(plane.normal.dot(p - mean)) >= max_distance) return std::nullopt;
+  return plane;
 }
 
 }  // namespace hisc::odometry

@@ -1,7 +1,9 @@
 #pragma once
-// The local map: a hash of voxels, each holding the running mean and covariance of the points that fell into it
-// (up to a cap) and the plane they fit. Registration matches a point to the best plane of its voxel and the
-// three neighbours nearest to it. Pruned by distance from the sensor and by a voxel budget, so it stays bounded.
+// The local map: a hash of voxels holding the map's points (an iVox in the manner of Faster-LIO). Registration
+// fits a plane to the k nearest map points around each query point, so that a surface smaller than a voxel (a
+// pillar's face, a door frame) is still a plane even where its voxel also holds the surfaces beside it. Pruned by
+// distance from the sensor and by a voxel budget, so it stays bounded.
+#include <optional>
 #include <unordered_map>
 
 #include "odometry/types.hpp"
@@ -22,23 +24,21 @@ struct Plane {
 };
 
 struct Voxel {
-  Vec3 anchor = Vec3::Zero();  // first point: sums are kept relative to it for precision far from the origin
-  Vec3 sum = Vec3::Zero();
-  Mat3 sum_outer = Mat3::Zero();
-  int count = 0;
+  std::vector<Eigen::Vector3f> points;  // world, at least min_point_spacing_m apart
   int64_t first_seen = 0;  // scan index of the first insertion
   int64_t last_seen = 0;   // scan index of the last insertion
-  bool planar = false;
-  Plane plane;
 };
 
 struct VoxelMapOptions {
   double voxel_size_m = 0.5;
-  int max_points_per_voxel = 40;
+  int max_points_per_voxel = 30;
+  double min_point_spacing_m = 0.08;  // a new point nearer than this to one of its voxel's is not stored
   double max_distance_m = 50.0;  // voxels farther than this from the sensor are dropped
   size_t max_voxels = 200'000;   // past this the voxels seen longest ago are dropped
-  int min_points_for_plane = 6;
-  double max_plane_thickness = 0.12;  // sqrt(smallest / middle eigenvalue) of a plane
+  int plane_neighbours = 5;      // the k of the nearest-neighbour plane fit
+  double max_neighbour_distance_m = 0.5;  // the k-th neighbour must be nearer than this
+  double max_plane_thickness_m = 0.04;    // sqrt of the smallest eigenvalue of the neighbours' covariance
+  double min_plane_extent_m = 0.03;       // sqrt of the middle one: the neighbours must not lie on a line
   // A voxel is matched only once it has been seen over this many scans (voxels of the first scan count at
   // once): against a person walking beside the wearer, who leaves a trail of voxels each seen briefly. Off:
   // at 20 scans the gym sequence lost too many planes (ATE 17.6 % against 8.5 %, docs/odometry.md).
@@ -52,8 +52,9 @@ class VoxelMap {
   void insert(const Points& world_points, int64_t scan_index);
   // Drops voxels beyond max_distance_m of `origin`, then the oldest ones past max_voxels.
   void prune(const Vec3& origin);
-  // The plane nearest to `p` among its voxel and the three face neighbours on its side; nullptr when none.
-  const Plane* plane_near(const Vec3& p, double max_distance) const;
+  // The plane through the k map points nearest to `p` (searched in the 2 x 2 x 2 voxels around it), if they are
+  // planar and it is within `max_distance` of it.
+  std::optional<Plane> plane_near(const Vec3& p, double max_distance) const;
 
   size_t size() const { return voxels_.size(); }
   bool empty() const { return voxels_.empty(); }
@@ -63,9 +64,8 @@ class VoxelMap {
   }
 
  private:
-  void refit(Voxel& v) const;
   bool usable(const Voxel& v) const {
-    return v.planar && (v.last_seen - v.first_seen >= options_.maturity_scans || v.first_seen == first_scan_);
+    return v.last_seen - v.first_seen >= options_.maturity_scans || v.first_seen == first_scan_;
   }
 
   VoxelMapOptions options_;
