@@ -79,10 +79,10 @@ TEST(Odometry, StandingStillDriftsLessThanOneCentimetreOver60s) {
   EXPECT_LT(std::acos(std::min(1.0, up_in_sensor.dot(true_up))), 0.2 * M_PI / 180.0);
 }
 
-// Known defect (issue 6): the 0.5 m map voxels that hold a pillar's 0.3 m face also hold its sides, so none is a
-// plane and the corridor's length is unconstrained (no matched plane faces along it); the IMU-driven prediction
-// then carries it alone and drifts 8.8 m over the 36 s (a tilt of 0.002 degrees would already cost the 0.25 m
-// allowed). Disabled, not deleted: it is the target.
+// Known defect (issue 6): with planes fitted to the nearest map points the pillars' faces now hold the corridor's
+// length (no scan degenerate, constraint ratio 0.02-0.09), but the estimate's attitude drifts steadily, 1.9 degrees
+// over the 36 s, and the walk ends 1.01 m off (0.66 m short, 0.71 m across, 0.29 m up; 0.25 m allowed). Was 8.8 m
+// with one plane per 0.5 m voxel. Disabled, not deleted: it is the target.
 TEST(Odometry, DISABLED_StraightWalkOf50mEndsWithinHalfAPercentOfItsLength) {
   constexpr double stand = 1.0, speed = 1.4, ramp = 1.0, length = 50.0;
   // Standing for a second (the capture's start), then walking: a smooth start, then steady pace with the head's
