@@ -20,7 +20,11 @@ from hisc4d.errors import HiscError
 from hisc4d.mocap.bvh import Bvh, Joint
 from hisc4d.sync.align import align_jump
 from hisc4d.sync.clock import ClockModel, clock_via_receive_times, fit_clock, match_apexes, sync_error_s
-from hisc4d.sync.jumps import GRAVITY, Apex, find_apexes, fit_apex
+from hisc4d.capture.trajectory import Trajectory, read_tum
+from hisc4d.slam.odometry import run_odometry
+from hisc4d.slam.scans import find_capture
+from hisc4d.sync.jump_scans import refine_jump_poses
+from hisc4d.sync.jumps import GRAVITY, Apex, JumpParams, find_apexes, fit_apex
 from hisc4d.sync.pipeline import SyncConfig, sync_capture
 from hisc4d.sync.resample import resample, slerp
 from sim_truth import gt_trajectory
@@ -297,3 +301,42 @@ def test_hisc4d_sync_without_a_trajectory_says_what_to_give(sim_capture, tmp_pat
     assert main(["sync", str(sim_capture), "-o", str(tmp_path), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "no LiDAR trajectory" in err and "--trajectory" in err and err.count("\n") == 1
+
+
+def _jump_windows(times: np.ndarray, sim_capture: Path, half_s: float = 0.35) -> np.ndarray:
+    gt = np.load(sim_capture / "gt.npz")
+    t0 = float(gt["sensor_clock_start_ns"]) * 1e-9
+    apexes = np.concatenate([np.ravel(gt["start_jump_apex_s"]), np.ravel(gt["end_jump_apex_s"])]) + t0
+    return np.any(np.abs(times[:, None] - apexes[None, :]) <= half_s, axis=1)
+
+
+def _height_error_rms_m(traj, truth, near: np.ndarray) -> float:
+    e = traj.positions[near, 2] - np.interp(traj.times_s[near], truth.times_s, truth.positions[:, 2])
+    return float(np.sqrt(np.mean((e - e.mean()) ** 2)))
+
+
+def test_jump_scans_take_out_a_front_ends_lag_through_the_jumps(sim_capture):
+    # A filter's lag: the true heights 20 ms late, centimetres off where the head moves fastest (measured: 28.9 mm
+    # RMS within 0.35 s of the apexes, 9.5 mm after).
+    truth = gt_trajectory(sim_capture)
+    late = np.interp(truth.times_s - 0.02, truth.times_s, truth.positions[:, 2])
+    lagged = Trajectory(truth.times_s, np.column_stack([truth.positions[:, :2], late]), truth.quaternions, "lagged")
+    apexes = [a.time_s for a in find_apexes(lagged.times_s, lagged.positions[:, 2], JumpParams())]
+    result = refine_jump_poses(sim_capture, lagged, apexes)
+    near = _jump_windows(truth.times_s, sim_capture)
+    assert result.registered >= near.sum() and result.kept == 0 and result.jumps_without_reference == 0
+    before, after = _height_error_rms_m(lagged, truth, near), _height_error_rms_m(result.trajectory, truth, near)
+    assert before > 0.02 and after < 0.5 * before, (before, after)
+    far = ~_jump_windows(truth.times_s, sim_capture, half_s=2.0)
+    assert np.array_equal(result.trajectory.positions[far], lagged.positions[far])
+
+
+def test_sync_with_the_device_odometry_is_at_most_2_ms(sim_capture, tmp_path):
+    cap = open_capture(sim_capture)
+    run_odometry(sim_capture, find_capture(sim_capture), tmp_path / "odom.tum")
+    result = sync_capture(cap, read_tum(tmp_path / "odom.tum"))
+    assert "jump scans re-registered" in result.trajectory_source
+    for role in ("wearer", "second"):
+        err = sync_error_s(result.performers[role].clock, true_clock(sim_capture, role),
+                           cap.performers[role].mocap_time_s)
+        assert err <= 0.002, f"{role}: {err * 1e3:.2f} ms"

@@ -16,6 +16,7 @@ from hisc4d.errors import HiscError, file_error
 from hisc4d.paths import COMMON_DIR
 from hisc4d.sync.align import JumpAlignment, align_jump
 from hisc4d.sync.clock import ClockModel, clock_via_receive_times, fit_clock, match_apexes
+from hisc4d.sync.jump_scans import refine_jump_poses
 from hisc4d.sync.jumps import Apex, JumpParams, find_apexes
 from hisc4d.sync.resample import MAX_GAP_S, resample
 
@@ -32,6 +33,7 @@ class SyncConfig:
     wearer_point: str = "sensor"    # "sensor": the suit's head joint + the rig's LiDAR mount; "hips": the paper's
     align_half_window_s: float = 0.3  # the wearer's matched jumps aligned over this much around each apex; 0: off
     align_search_s: float = 0.04
+    jump_scans: bool = True         # the LiDAR's poses through each jump re-registered from its scans (jump_scans.py)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "config") -> "SyncConfig":
@@ -122,6 +124,19 @@ def aligned_pairs(pairs, alignments: list[JumpAlignment]):
     return [(replace(a, time_s=al.lidar_time_s), b) for (a, b), al in zip(pairs, alignments)]
 
 
+def _with_jump_scans(capture: Capture, trajectory: Trajectory, apexes: list[Apex]) -> tuple[Trajectory, str]:
+    """The trajectory with its poses through the jumps re-registered from the scans, and a warning if it could
+    not be (no scans in the capture folder, no still scan near a jump)."""
+    try:
+        r = refine_jump_poses(capture.root, trajectory, [a.time_s for a in apexes])
+    except HiscError as exc:
+        return trajectory, f"the jumps' LiDAR poses are the trajectory's: {exc}"
+    if r.jumps_without_reference or r.kept:
+        return r.trajectory, (f"{r.jumps_without_reference} jump(s) without a still scan nearby and {r.kept} scan(s) "
+                              "matching too little of it keep the trajectory's poses")
+    return r.trajectory, ""
+
+
 def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = SyncConfig()) -> SyncResult:
     """Clocks of both suits against the LiDAR's. The wearer's from the jumps seen in both the LiDAR height and the
     height of its skeleton's LiDAR point, each matched jump's time refined by aligning the two jump shapes
@@ -135,6 +150,11 @@ def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = 
     if not lidar_apexes:
         raise HiscError(f"{trajectory.source}: no sync jump in the LiDAR height (prominence >= "
                         f"{config.jumps.min_prominence_m} m within {config.jumps.window_s} s)")
+    if config.jump_scans:
+        trajectory, note = _with_jump_scans(capture, trajectory, lidar_apexes)
+        warnings += [note] if note else []
+        heights = lidar_heights(trajectory, config.lidar_up)
+        lidar_apexes = find_apexes(trajectory.times_s, heights, config.jumps) or lidar_apexes
     out: dict[str, PerformerSync] = {}
     for role in ("wearer", "second"):
         motion = capture.performers.get(role)
