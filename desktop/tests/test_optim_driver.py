@@ -36,7 +36,7 @@ def test_vertex_sets_skinned_as_one_product_match_the_body_model(body):
     # blended rest normals, not recomputed from the posed faces: equal but where the random pose folds the skin
     assert (normals * truth.vertex_normals[:, shared]).sum(-1).median() > 0.999
     per_frame = torch.stack([torch.as_tensor(rng.choice(kin.v_shaped.shape[0], 40, replace=False)) for _ in range(k)])
-    got = skin_world(world, PerFrameSkin.of(kin.skin_matrix(per_frame)))
+    got = skin_world(world, PerFrameSkin.of(kin, per_frame))
     assert torch.allclose(got, truth.vertices.gather(1, per_frame[..., None].expand(-1, -1, 3)), atol=1e-5)
 
 

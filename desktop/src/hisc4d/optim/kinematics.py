@@ -105,16 +105,27 @@ class PerFrameSkin:
     shape: tuple[int, int]    # (K, N)
 
     @classmethod
-    def of(cls, dense: torch.Tensor) -> "PerFrameSkin":
-        """From (K, N, 96) rows of `BodyKinematics.skin_matrix` of a per-frame index."""
-        k, n, width = dense.shape
-        frame, vertex, column = torch.nonzero(dense, as_tuple=True)
-        rows, cols = frame * n + vertex, frame * width + column
-        coo = torch.sparse_coo_tensor(torch.stack([rows, cols]), dense[frame, vertex, column], (k * n, k * width),
-                                      check_invariants=False)
+    def of(cls, kin: "BodyKinematics", index: torch.Tensor) -> "PerFrameSkin":
+        """The vertices index (K, N) of each frame, from the body's non-zero skinning weights."""
+        k, n = index.shape
+        frame, vertex, joint = torch.nonzero(kin.weights[index], as_tuple=True)  # row-major: rows and columns sorted
+        ids = index[frame, vertex]
+        rest = torch.cat([kin.v_shaped[ids], torch.ones_like(kin.v_shaped[ids][:, :1])], -1)  # (P, 4)
+        values = (kin.weights[ids, joint][:, None] * rest).reshape(-1)
+        rows = (frame * n + vertex).repeat_interleave(4)
+        cols = ((frame * 24 + joint) * 4)[:, None].add(torch.arange(4, device=index.device)).reshape(-1)
+        size = (k * n, k * 96)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta", UserWarning)
-            return cls(coo.to_sparse_csr(), coo.t().coalesce().to_sparse_csr(), (k, n))
+            matrix = torch.sparse_csr_tensor(_row_starts(rows, k * n), cols, values, size, check_invariants=False)
+            order = torch.argsort(cols, stable=True)  # by column, rows still ascending within one
+            transposed = torch.sparse_csr_tensor(_row_starts(cols[order], k * 96), rows[order], values[order],
+                                                 size[::-1], check_invariants=False)
+        return cls(matrix, transposed, (k, n))
+
+
+def _row_starts(rows: torch.Tensor, count: int) -> torch.Tensor:
+    return torch.cat([rows.new_zeros(1), torch.cumsum(torch.bincount(rows, minlength=count), 0)])
 
 
 def skin_world(transforms: torch.Tensor, matrix: torch.Tensor | PerFrameSkin) -> torch.Tensor:

@@ -12,6 +12,7 @@ import torch
 from scipy.spatial import cKDTree
 
 FRAME_SPACING_M = 1000.0  # frames laid side by side so that one k-d tree serves a whole window
+QUERY_WORKERS = 2  # threads of a k-d tree query (this machine has two cores)
 
 
 def visible_at_lidar_resolution(vertices: np.ndarray, normals: np.ndarray, world_T_lidar: np.ndarray,
@@ -22,20 +23,20 @@ def visible_at_lidar_resolution(vertices: np.ndarray, normals: np.ndarray, world
     k, v = vertices.shape[:2]
     rot, pos = world_T_lidar[:, :3, :3], world_T_lidar[:, :3, 3]
     to_sensor = vertices - pos[:, None]
-    facing = np.einsum("kvi,kvi->kv", normals, -to_sensor) > 0
-    local = np.einsum("kji,kvj->kvi", rot, to_sensor)
-    r = np.linalg.norm(local, axis=-1)
-    el = np.arcsin(np.clip(local[..., 2] / np.maximum(r, 1e-9), -1, 1))
-    az = np.arctan2(local[..., 1], local[..., 0])
+    f_k, vert_k = np.nonzero((normals * to_sensor).sum(-1) < 0)  # facing the sensor: about half
+    local = np.einsum("pj,pji->pi", to_sensor[f_k, vert_k], rot[f_k])  # R^T x
+    r = np.sqrt((local * local).sum(-1))
+    el = np.arcsin(np.clip(local[:, 2] / np.maximum(r, 1e-9), -1, 1))
     half = np.radians(vfov_deg) / 2
+    in_view = np.abs(el) <= half + 1e-9
+    f_k, vert_k, local, r, el = f_k[in_view], vert_k[in_view], local[in_view], r[in_view], el[in_view]
+    az = np.arctan2(local[:, 1], local[:, 0])
     row = np.round((el + half) / (2 * half) * (rows - 1)).astype(np.int64)
     col = np.round(az / (2 * np.pi) * columns).astype(np.int64) % columns
-    keep = facing & (np.abs(el) <= half + 1e-9)
-    frame = np.broadcast_to(np.arange(k)[:, None], (k, v))
-    key = (frame * rows + row) * columns + col
-    f_k, key_k, r_k = frame[keep], key[keep], r[keep]
-    vert_k = np.broadcast_to(np.arange(v)[None], (k, v))[keep]
-    order = np.lexsort((r_k, key_k))
+    key_k = (f_k * rows + row) * columns + col
+    # by cell, nearest first: one sort of the cell key with the range's bits below it (a positive float's bits
+    # order as the float does)
+    order = np.argsort((key_k << 32) | r.astype(np.float32).view(np.int32).astype(np.int64))
     first = np.r_[True, key_k[order][1:] != key_k[order][:-1]]
     chosen = order[first]
     frames, verts = f_k[chosen], vert_k[chosen]
@@ -59,21 +60,36 @@ def pack(per_frame: list[np.ndarray], cap: int, rng: np.random.Generator, width:
     return out, mask
 
 
+class FrameTree:
+    """One k-d tree over the valid target points (k, m, 3) of every frame, frames laid side by side so that a query
+    finds only its own frame's points; built once where the targets stay (the human points of a window)."""
+
+    def __init__(self, target: torch.Tensor, target_mask: torch.Tensor):
+        self.k, self.m = target.shape[:2]
+        self.device = target.device
+        self.shift = (np.arange(self.k) * FRAME_SPACING_M)[:, None]
+        t = target.detach().cpu().double().numpy().copy()
+        t[..., 0] += self.shift
+        tm = target_mask.cpu().numpy()
+        self.has_targets = tm.any(1)
+        self.flat = np.flatnonzero(tm.reshape(-1))
+        self.tree = cKDTree(t.reshape(-1, 3)[self.flat], balanced_tree=False) if self.flat.size else None
+
+    def nearest(self, query: torch.Tensor, query_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The index (k, n) of the nearest target of each valid query point (k, n, 3) in the same frame, and the
+        mask of the queries that have one (their frame has targets)."""
+        q = query.detach().cpu().double().numpy().copy()
+        q[..., 0] += self.shift
+        qm = query_mask.cpu().numpy() & self.has_targets[:, None]
+        out = np.zeros(query.shape[:2], np.int64)
+        if self.tree is not None and qm.any():
+            _, idx = self.tree.query(q[qm], workers=QUERY_WORKERS)
+            out[qm] = self.flat[idx] % self.m
+        return torch.as_tensor(out, device=self.device), torch.as_tensor(qm, device=self.device)
+
+
 def nearest_in_frame(query: torch.Tensor, query_mask: torch.Tensor, target: torch.Tensor,
                      target_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """For each valid query point (k, n, 3), the index (k, n) of the nearest valid target point (k, m, 3) of the
     same frame, and the mask of the queries that have one (their frame has targets)."""
-    k, m = target.shape[:2]
-    shift = (np.arange(k) * FRAME_SPACING_M)[:, None]
-    q = query.detach().cpu().double().numpy().copy()
-    t = target.detach().cpu().double().numpy().copy()
-    q[..., 0] += shift
-    t[..., 0] += shift
-    tm = target_mask.cpu().numpy()
-    qm = query_mask.cpu().numpy() & tm.any(1)[:, None]
-    out = np.zeros(query.shape[:2], np.int64)
-    flat = np.flatnonzero(tm.reshape(-1))
-    if flat.size and qm.any():
-        _, idx = cKDTree(t.reshape(-1, 3)[flat]).query(q[qm])
-        out[qm] = flat[idx] % m
-    return torch.as_tensor(out, device=query.device), torch.as_tensor(qm, device=query.device)
+    return FrameTree(target, target_mask).nearest(query, query_mask)

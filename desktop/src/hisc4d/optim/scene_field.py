@@ -32,23 +32,27 @@ def _closest_signed(scene: o3d.t.geometry.RaycastingScene, normals: np.ndarray, 
     return out
 
 
-def _trilinear(values: torch.Tensor, base: torch.Tensor, strides: tuple[int, int, int], cell: torch.Tensor,
+def _corners(sx: int, sy: int, sz: int, device) -> torch.Tensor:
+    """Offsets of a cell's 8 nodes in a flat node array with strides (sx, sy, sz), x slowest."""
+    return torch.tensor([dx * sx + dy * sy + dz * sz for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], device=device)
+
+
+def _trilinear(values: torch.Tensor, start: torch.Tensor, corners: torch.Tensor,
                frac: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Interpolate values[base + cell . strides + corner] over the 8 corners of each cell (one gather), and the
-    value's derivative by frac (P, 3)."""
-    sx, sy, sz = strides
-    start = base + cell[:, 0] * sx + cell[:, 1] * sy + cell[:, 2] * sz
-    corners = torch.tensor([dx * sx + dy * sy + dz * sz for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)],
-                           device=start.device)
-    c = values[start[:, None] + corners].view(-1, 2, 2, 2)  # [x, y, z]
-    fx, fy, fz = frac[:, 0, None, None], frac[:, 1, None], frac[:, 2:]
-    cx, dcx = c[:, 0] + fx * (c[:, 1] - c[:, 0]), c[:, 1] - c[:, 0]           # (P, 2, 2) over y, z
-    cxy, dxy_dy = cx[:, 0] + fy * (cx[:, 1] - cx[:, 0]), cx[:, 1] - cx[:, 0]  # (P, 2) over z
+    """Interpolate values[start + corner] over the 8 corners of each cell (one gather), and the value's derivative
+    by frac (P, 3)."""
+    c = values.index_select(0, (start[:, None] + corners).view(-1)).view(-1, 2, 2, 2)  # [x, y, z]
+    fx, fy, fz = frac[:, 0, None, None], frac[:, 1, None], frac[:, 2]
+    dcx = c[:, 1] - c[:, 0]                                   # (P, 2, 2) over y, z
+    cx = c[:, 0] + fx * dcx
+    dxy_dy = cx[:, 1] - cx[:, 0]                              # (P, 2) over z
+    cxy = cx[:, 0] + fy * dxy_dy
     dxy_dx = dcx[:, 0] + fy * (dcx[:, 1] - dcx[:, 0])
-    value = cxy[:, 0] + fz[:, 0] * (cxy[:, 1] - cxy[:, 0])
-    lerp_z = lambda a: a[:, 0] + fz[:, 0] * (a[:, 1] - a[:, 0])
-    grad = torch.stack([lerp_z(dxy_dx), lerp_z(dxy_dy), cxy[:, 1] - cxy[:, 0]], -1)
-    return value, grad
+    dz = cxy[:, 1] - cxy[:, 0]
+    value = cxy[:, 0] + fz * dz
+    both = torch.stack([dxy_dx, dxy_dy], 1)                   # (P, 2, 2): d/dx, d/dy over z
+    grad_xy = both[..., 0] + fz[:, None] * (both[..., 1] - both[..., 0])
+    return value, torch.cat([grad_xy, dz[:, None]], 1)
 
 
 class _Lookup(torch.autograd.Function):
@@ -131,27 +135,30 @@ class SceneField:
 
     def _value_and_gradient(self, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """s and ds/dx of (P, 3) points: fine nodes where the block has them, else the block corners."""
-        nb = torch.tensor(self.blocks, device=p.device)
-        top = (nb * self.block).to(p.dtype) - 1e-4
-        g = (p - self.origin.to(p.dtype)) / self.voxel  # fine voxel units
-        inside = ((g >= 0) & (g <= top)).to(p.dtype)  # clamped coordinates have no gradient
-        g = torch.minimum(torch.clamp(g, min=0.0), top)
-        b = torch.div(g, self.block, rounding_mode="floor").long()
-        bid = self.table[(b[:, 0] * nb[1] + b[:, 1]) * nb[2] + b[:, 2]]
+        bx, by, bz = self.blocks
+        m, n1 = self.block, self.block + 1
+        top = torch.tensor([bx * m, by * m, bz * m], dtype=p.dtype, device=p.device) - 1e-4
+        g = (p - self.origin.to(p.dtype)) * (1.0 / self.voxel)  # fine voxel units
+        clamped = torch.minimum(g.clamp(min=0.0), top)
+        inside = (clamped == g).to(p.dtype)  # clamped coordinates have no gradient
+        cell = clamped.floor()
+        frac = clamped - cell
+        cell = cell.long()
+        b = torch.div(cell, m, rounding_mode="floor")
+        bid = self.table[(b * torch.tensor([by * bz, bz, 1], device=p.device)).sum(-1)]
         # every point through the fine nodes (most are in fine blocks), those without them again through the coarse
-        n1 = self.block + 1
         if self.fine.numel():
-            local = g - b * self.block
-            cell = torch.clamp(local.floor().long(), 0, self.block - 1)
-            value, grad = _trilinear(self.fine.to(p.dtype), torch.clamp(bid, min=0) * n1 ** 3, (n1 * n1, n1, 1),
-                                     cell, local - cell)
-            grad = grad / self.voxel
+            within = (cell - b * m) * torch.tensor([n1 * n1, n1, 1], device=p.device)
+            start = bid.clamp(min=0) * n1 ** 3 + within.sum(-1)
+            value, grad = _trilinear(self.fine.to(p.dtype), start, _corners(n1 * n1, n1, 1, p.device), frac)
+            grad = grad * (1.0 / self.voxel)
         else:
             value, grad = p.new_empty(len(p)), p.new_empty(len(p), 3)
         coarse = torch.nonzero(bid < 0).squeeze(1)
         if len(coarse):
             bc = b[coarse]
-            v, d = _trilinear(self.coarse.to(p.dtype), torch.zeros_like(bc[:, 0]),
-                              (int((nb[1] + 1) * (nb[2] + 1)), int(nb[2] + 1), 1), bc, g[coarse] / self.block - bc)
-            value[coarse], grad[coarse] = v, d / (self.voxel * self.block)
+            sx, sy = (by + 1) * (bz + 1), bz + 1
+            v, d = _trilinear(self.coarse.to(p.dtype), (bc * torch.tensor([sx, sy, 1], device=p.device)).sum(-1),
+                              _corners(sx, sy, 1, p.device), clamped[coarse] / m - bc)
+            value[coarse], grad[coarse] = v, d / (self.voxel * m)
         return value, grad * inside

@@ -71,9 +71,6 @@ def self_penetration(vertices: torch.Tensor, normals: torch.Tensor,
     B when it lies behind b's surface. The paper writes (a - b) . n_b, which penalises the same pairs with inward
     normals."""
     frame, a, b = partners
-    n = vertices.shape[1]
-    flat_v, flat_n = vertices.reshape(-1, 3), normals.reshape(-1, 3)
-    at_b = frame * n + b
-    n_b = torch.nn.functional.normalize(flat_n.index_select(0, at_b), dim=-1)
-    depth = ((flat_v.index_select(0, at_b) - flat_v.index_select(0, frame * n + a)) * n_b).sum(-1)
+    n_b = torch.nn.functional.normalize(normals[frame, b], dim=-1)
+    depth = ((vertices[frame, b] - vertices[frame, a]) * n_b).sum(-1)
     return torch.relu(depth).sum() / vertices.shape[0]

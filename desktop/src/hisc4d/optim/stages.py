@@ -15,7 +15,7 @@ import torch
 from hisc4d.optim import physical, scene, self_terms, smooth
 from hisc4d.optim.config import OptimConfig
 from hisc4d.optim.kinematics import HEAD, BodyKinematics, PerFrameSkin, place, root_rotation, skin_world
-from hisc4d.optim.lidar_view import nearest_in_frame, pack, visible_at_lidar_resolution
+from hisc4d.optim.lidar_view import FrameTree, nearest_in_frame, pack, visible_at_lidar_resolution
 from hisc4d.optim.scene_field import SceneField
 from hisc4d.optim.subsets import LossVertices
 
@@ -66,6 +66,7 @@ class WindowProblem:
         self.pen_pairs = [tuple(torch.searchsorted(pen, r) for r in pair) for pair in self._distinct(lv.region_pairs)]
         self.pen_skin, self.pen_normals = kin.skin_matrix(lv.index[pen]), kin.normal_matrix(lv.index[pen])
         self.visible = None
+        self.points_tree = None  # the human points' k-d tree, the same all window
 
     @staticmethod
     def _distinct(pairs):
@@ -120,24 +121,26 @@ class WindowProblem:
             near = s0 < cfg.collision_margin_m
             columns = torch.nonzero(near.any(0)).squeeze(1)
             frame, column = torch.nonzero(near[:, columns], as_tuple=True)
-            width = self.feet.numel() + columns.numel()
             # the contact set: both feet, then the collision vertices near the scene in some frame
             self.contact_skin = self.kin.skin_matrix(torch.cat([self.feet, collision[columns]]))
-            frames = torch.arange(k, device=d.trans.device)[:, None] * width
-            left = torch.arange(self.n_left, device=frames.device)
-            right = torch.arange(self.n_left, self.feet.numel(), device=frames.device)
-            self.lookup = torch.cat([(frames + left).reshape(-1), (frames + right).reshape(-1),
-                                     frame * width + self.feet.numel() + column])
-            self.visible_skin = None if self.visible is None else PerFrameSkin.of(self.kin.skin_matrix(self.visible))
+            dev = d.trans.device
+            every = torch.arange(k, device=dev)[:, None]
+            left = torch.arange(self.n_left, device=dev).expand(k, -1)
+            right = torch.arange(self.n_left, self.feet.numel(), device=dev).expand(k, -1)
+            self.lookup = (torch.cat([every.expand_as(left).reshape(-1), every.expand_as(right).reshape(-1), frame]),
+                           torch.cat([left.reshape(-1), right.reshape(-1), self.feet.numel() + column]))
+            self.visible_skin = None if self.visible is None else PerFrameSkin.of(self.kin, self.visible)
             # stages 1 and 2 move these rigidly
-            rest = self.kin.world_transforms(local, torch.eye(3, dtype=local.joints.dtype, device=frames.device)
+            rest = self.kin.world_transforms(local, torch.eye(3, dtype=local.joints.dtype, device=dev)
                                              .expand(k, 3, 3), torch.zeros_like(self.data.trans))
             self.cached = (local, skin_world(rest, self.contact_skin),
                            skin_world(rest, self.visible_skin) if self.visible is not None else None)
 
     def _assign(self, seen_world: torch.Tensor) -> None:
         d = self.data
-        idx, self.v2p_mask = nearest_in_frame(seen_world, self.visible_mask, d.points, d.points_mask)
+        if self.points_tree is None:
+            self.points_tree = FrameTree(d.points, d.points_mask)
+        idx, self.v2p_mask = self.points_tree.nearest(seen_world, self.visible_mask)
         self.v2p_target = d.points.gather(1, idx[..., None].expand(-1, -1, 3))
         self.p2m_index, self.p2m_mask = nearest_in_frame(d.points, d.points_mask, seen_world, self.visible_mask)
 
@@ -158,7 +161,7 @@ class WindowProblem:
         joints = place(local.joints, rot, trans, pelvis)
         nl, nr = self.n_left, self.feet.numel() - self.n_left
         left, right = contact[:, :nl], contact[:, nl:nl + nr]
-        s = self.field.signed_distance(contact.reshape(-1, 3).index_select(0, self.lookup))
+        s = self.field.signed_distance(contact[self.lookup])
         out = {
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
