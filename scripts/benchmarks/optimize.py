@@ -52,22 +52,23 @@ def from_output(args, body, config, device) -> None:
     scene = read_scene(out)
     c0, t0 = time.process_time(), time.perf_counter()
     field = build_scene_field(scene, people, config, device)
-    c_field = time.process_time() - c0
-    print(f"scene field: {field.fine_blocks} fine blocks, {c_field:.1f} CPU s, {time.perf_counter() - t0:.1f} wall s")
-    per_frame = {}
+    c_field, w_field = time.process_time() - c0, time.perf_counter() - t0
+    print(f"scene field: {field.fine_blocks} fine blocks, {c_field:.1f} CPU s, {w_field:.1f} wall s")
+    frames = sum(len(p.pose) for p in people) / len(people)
     with tempfile.TemporaryDirectory() as tmp:
-        for person in people:
-            c0, t0 = time.process_time(), time.perf_counter()
-            optimize([person], scene, config, out_dir=tmp, body=body, device=device, field=field, progress=False)
-            cpu, wall = time.process_time() - c0, time.perf_counter() - t0
-            per_frame[person.name] = cpu / len(person.pose)
-            print(f"  {person.name:7s} {len(person.pose)} frames: {cpu:7.1f} CPU s ({wall:.1f} wall s), "
-                  f"{1e3 * per_frame[person.name]:.1f} CPU ms a frame, load average {os.getloadavg()[0]:.1f}",
-                  flush=True)
-    total = sum(per_frame.values()) * args.frames + c_field * args.frames / max(len(people[0].pose), 1)
+        c0, t0 = time.process_time(), time.perf_counter()
+        optimize(people, scene, config, out_dir=tmp, body=body, device=device, field=field, progress=False,
+                 people_at_once=args.people_at_once)
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    load = os.getloadavg()
+    print(f"  both people, {frames:.0f} frames each, {args.people_at_once} at once, {torch.get_num_threads()} torch "
+          f"threads: {cpu:.1f} CPU s, {wall:.1f} wall s ({1e3 * cpu / frames:.1f} CPU ms, {1e3 * wall / frames:.1f} "
+          f"wall ms a frame of both), load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}", flush=True)
+    scale = args.frames / frames
     windows = math.ceil((args.frames - config.fixed_boundary_frames) / (config.window - config.fixed_boundary_frames))
-    print(f"extrapolated to {args.frames} frames of both people ({windows} windows each): {total:.0f} CPU s = "
-          f"{total / 60:.1f} CPU min (goal <= 15 min); threads {torch.get_num_threads()}, device {device}")
+    print(f"extrapolated to {args.frames} frames of both people ({windows} windows each; linear in frames, the field "
+          f"scaled too): {(cpu + c_field) * scale:.0f} CPU s = {(cpu + c_field) * scale / 60:.1f} CPU min, "
+          f"{(wall + w_field) * scale / 60:.1f} wall min at this load (goal <= 15 min); device {device}")
     print(f"  peak resident memory: {peak_rss_gib():.2f} GiB")
 
 
@@ -75,7 +76,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=7725)
     ap.add_argument("--rate", type=float, default=20.0)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the two people run side by side)")
+    ap.add_argument("--people-at-once", type=int, default=2, help="people optimized side by side in threads")
     ap.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", default=None, help="settings JSON (default: the package's)")
@@ -102,23 +104,22 @@ def main() -> None:
     t_field = time.perf_counter() - t0
     print(f"scene field: {field.fine_blocks} fine blocks, {t_field:.1f} s", flush=True)
 
-    times, results = {}, {}
     with tempfile.TemporaryDirectory() as out:
-        for person in problem.people:
-            t0 = time.perf_counter()
-            results.update(optimize([person], problem.scene, config, out_dir=out, body=body, device=device,
-                                    field=field))
-            times[person.name] = time.perf_counter() - t0
-    total = t_field + sum(times.values())
+        c0, t0 = time.process_time(), time.perf_counter()
+        results = optimize(problem.people, problem.scene, config, out_dir=out, body=body, device=device, field=field,
+                           people_at_once=args.people_at_once)
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    total = t_field + wall
     print(f"\nfull three-stage optimization, iterations {config.iterations}, windows of {config.window}, "
-          f"device {device}, {args.threads} CPU threads:")
+          f"device {device}, {args.threads} torch threads, {args.people_at_once} people at once:")
     for person in problem.people:
         truth = problem.truth[person.name]
         before = vertex_error(body, person.betas, person.pose, person.trans, truth, every=10)
         after = vertex_error(body, person.betas, results[person.name].pose, results[person.name].trans, truth,
                              every=10)
-        print(f"  {person.name:7s} {times[person.name]:7.1f} s   per-vertex error {before * 1e3:5.1f} -> "
-              f"{after * 1e3:5.1f} mm")
+        print(f"  {person.name:7s} per-vertex error {before * 1e3:5.1f} -> {after * 1e3:5.1f} mm")
+    load = os.getloadavg()
+    print(f"  both people: {wall:.1f} wall s, {cpu:.1f} CPU s; load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     print(f"  total (field + both people): {total:.1f} s = {total / 60:.1f} min (goal <= 15 min)")
     print(f"  peak resident memory: {peak_rss_gib():.2f} GiB")
 

@@ -10,6 +10,7 @@ resumed from its checkpoints ends exactly as an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,9 +127,12 @@ def lidar_to_head(kin: BodyKinematics, person: PersonInput, device) -> np.ndarra
 
 def optimize(people: list[PersonInput], scene: SceneInput, config: OptimConfig | None = None,
              out_dir: str | Path | None = None, body: BodyModel | None = None, device: str | torch.device | None = None,
-             progress: bool = True, field: SceneField | None = None) -> dict[str, PersonResult]:
+             progress: bool = True, field: SceneField | None = None,
+             people_at_once: int = 2) -> dict[str, PersonResult]:
     """Refine every person's motion; with out_dir, each finished window is saved there and a rerun resumes.
-    `field`: a scene distance field already built for these people (`build_scene_field`)."""
+    `field`: a scene distance field already built for these people (`build_scene_field`). `people_at_once`: people
+    optimized side by side in threads (they share nothing but the field; torch and the k-d tree release the GIL, so
+    two people keep two cores busy even with one torch thread each)."""
     config = config or load_config()
     body = body or BodyModel.load()
     device = torch.device(device) if device is not None else default_device()
@@ -138,10 +142,10 @@ def optimize(people: list[PersonInput], scene: SceneInput, config: OptimConfig |
     for p in people:
         p.check()
     field = field if field is not None else build_scene_field(scene, people, config, device)
-    results = {}
-    for person_index, person in enumerate(people):
-        results[person.name] = _optimize_person(person, person_index, field, config, body, device, out, progress)
-    return results
+    with ThreadPoolExecutor(max_workers=max(1, min(people_at_once, len(people)))) as pool:
+        running = [pool.submit(_optimize_person, person, i, field, config, body, device, out, progress)
+                   for i, person in enumerate(people)]
+        return {person.name: job.result() for person, job in zip(people, running)}
 
 
 def _as(a, device, dtype=torch.float32):
@@ -160,7 +164,8 @@ def _optimize_person(person: PersonInput, person_index: int, field: SceneField, 
     trans_out, rot_out, body_out = person.trans.copy(), rotation_in.copy(), person.pose[:, 3:].copy()
     losses = []
     spans = windows(n, config.window, config.fixed_boundary_frames)
-    for w, (start, end) in enumerate(tqdm(spans, desc=f"optimize {person.name}", disable=not progress)):
+    for w, (start, end) in enumerate(tqdm(spans, desc=f"optimize {person.name}", disable=not progress,
+                                          position=person_index)):
         path = out / f"{person.name}_window{w:04d}.npz" if out is not None else None
         key = _fingerprint(person, config, w)
         if path is not None and path.exists():
