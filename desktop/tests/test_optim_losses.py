@@ -135,6 +135,24 @@ def test_scene_field_on_a_floor(floor):
     assert floor.fine_blocks > 0
 
 
+def test_scene_field_gradient_is_that_of_its_interpolation():
+    import open3d as o3d
+    box = o3d.geometry.TriangleMesh.create_box(0.5, 0.5, 0.5).translate((-0.25, -0.25, -0.25))
+    field = SceneField.build(np.asarray(box.vertices), np.asarray(box.triangles), np.full(3, -0.6), np.full(3, 0.6),
+                             voxel=0.02, block=8, band=0.05)
+    rng = np.random.default_rng(1)
+    # inside fine voxels (so +-h stays in one cell), near the box's faces and edges and far from it (coarse nodes)
+    cells = rng.integers(0, 56, (300, 3))
+    x = leaf(field.origin.double().numpy() + (cells + 0.5 + rng.uniform(-0.3, 0.3, (300, 3))) * 0.02)
+    field.signed_distance(x).sum().backward()
+    h = 1e-6
+    with torch.no_grad():
+        numeric = torch.stack([(field.signed_distance(x + h * e) - field.signed_distance(x - h * e)) / (2 * h)
+                               for e in torch.eye(3)], -1)
+    assert torch.allclose(x.grad, numeric, atol=1e-4)
+    assert 0 < field.fine_blocks < int(np.prod(field.blocks))  # both kinds of node were looked at
+
+
 def test_scene_collision_pushes_a_vertex_out_of_the_floor(floor):
     v = leaf([[[0.1, 0.2, -0.01], [0.3, 0.1, 0.05]]])
     value = scene.scene_collision(floor.signed_distance(v))
