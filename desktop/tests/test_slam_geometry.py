@@ -39,6 +39,7 @@ def test_tum_round_trip_and_interpolation(tmp_path):
     ("1 2 3\n", "line 1 has 3 values"),
     ("1 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n", "times do not increase at pose 2"),
     ("1 0 0 0 x 0 0 1\n", "line 1 is not numbers"),
+    ("1 0 0 0 0 0 0 1\n2 nan 0 0 0 0 0 1\n", "line 2 holds a value that is not a finite number"),
     ("1 0 0 0 0 0 0 0\n", "zero quaternion"),
     ("# only a comment\n", "holds no poses"),
 ])

@@ -85,9 +85,10 @@ def read_tum(path: str | Path) -> Trajectory:
             values = [float(v) for v in parts]
         except ValueError:
             raise file_error(path, f"line {n} is not numbers: {line[:60]!r}") from None
-        if len(values) != 8 or not np.all(np.isfinite(values)):
-            raise file_error(path, f"line {n} has {len(values)} values, not the 8 finite ones of TUM "
-                                   "(time x y z qx qy qz qw)")
+        if len(values) != 8:
+            raise file_error(path, f"line {n} has {len(values)} values, not the 8 of TUM (time x y z qx qy qz qw)")
+        if not np.all(np.isfinite(values)):
+            raise file_error(path, f"line {n} holds a value that is not a finite number: {line[:60]!r}")
         rows.append(values)
     if not rows:
         raise file_error(path, "holds no poses")
