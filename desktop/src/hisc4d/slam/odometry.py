@@ -48,13 +48,22 @@ def run_odometry(capture: Path, files: CaptureFiles, out_tum: Path, executable: 
     logs = sorted(Path(capture).glob("*.lcm")) if Path(capture).is_dir() else []
     if logs:
         files = CaptureFiles(logs[0], None, True)
+    # Written aside and moved into place when whole: a crashed run must leave nothing a rerun would reuse.
+    partial = Path(out_tum).with_name(Path(out_tum).name + ".partial")
     if files.is_log:
-        cmd = [str(exe), "--log", str(files.lidar), "-o", str(out_tum)]
+        cmd = [str(exe), "--log", str(files.lidar), "-o", str(partial)]
     else:
-        cmd = [str(exe), str(files.lidar), "-o", str(out_tum)]
+        cmd = [str(exe), str(files.lidar), "-o", str(partial)]
         if files.meta is not None:
             cmd[2:2] = ["--meta", str(files.meta)]
     proc = subprocess.run(cmd + ["--progress"], stdout=subprocess.PIPE, stderr=None, text=True)
     if proc.returncode != 0:
+        partial.unlink(missing_ok=True)
         raise HiscError(f"{exe.name} failed on {files.lidar} (exit {proc.returncode}; its message is above)")
-    return read_tum(out_tum)
+    try:
+        trajectory = read_tum(partial)
+    except HiscError:
+        partial.unlink(missing_ok=True)
+        raise
+    partial.replace(out_tum)
+    return trajectory
