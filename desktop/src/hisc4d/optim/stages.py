@@ -124,11 +124,12 @@ class WindowProblem:
             # the contact set: both feet, then the collision vertices near the scene in some frame
             self.contact_skin = self.kin.skin_matrix(torch.cat([self.feet, collision[columns]]))
             dev = d.trans.device
-            every = torch.arange(k, device=dev)[:, None]
-            left = torch.arange(self.n_left, device=dev).expand(k, -1)
-            right = torch.arange(self.n_left, self.feet.numel(), device=dev).expand(k, -1)
-            self.lookup = (torch.cat([every.expand_as(left).reshape(-1), every.expand_as(right).reshape(-1), frame]),
-                           torch.cat([left.reshape(-1), right.reshape(-1), self.feet.numel() + column]))
+            # L_cont reads a foot only in the frames where it is stable (the others add exactly 0): look up those
+            self.stable_frames = [torch.nonzero(self.stable[:, side]).squeeze(1) for side in (0, 1)]
+            parts = [torch.arange(self.n_left, device=dev), torch.arange(self.n_left, self.feet.numel(), device=dev)]
+            foot_frames = [f[:, None].expand(-1, len(v)).reshape(-1) for f, v in zip(self.stable_frames, parts)]
+            foot_columns = [v.repeat(len(f)) for f, v in zip(self.stable_frames, parts)]
+            self.lookup = (torch.cat(foot_frames + [frame]), torch.cat(foot_columns + [self.feet.numel() + column]))
             self.visible_skin = None if self.visible is None else PerFrameSkin.of(self.kin, self.visible)
             # stages 1 and 2 move these rigidly
             rest = self.kin.world_transforms(local, torch.eye(3, dtype=local.joints.dtype, device=dev)
@@ -162,11 +163,16 @@ class WindowProblem:
         nl, nr = self.n_left, self.feet.numel() - self.n_left
         left, right = contact[:, :nl], contact[:, nl:nl + nr]
         s = self.field.signed_distance(contact[self.lookup])
+        # each foot's distances in its stable frames, zero elsewhere (L_cont multiplies those by 0)
+        feet_s, at = [], 0
+        for frames, n in zip(self.stable_frames, (nl, nr)):
+            feet_s.append(s.new_zeros(k, n).index_copy(0, frames, s[at:at + len(frames) * n].view(-1, n)))
+            at += len(frames) * n
         out = {
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
-            "cont": scene.foot_contact(s[:k * nl].view(k, nl), s[k * nl:k * (nl + nr)].view(k, nr), self.stable),
-            "coll": scene.scene_collision(s[k * (nl + nr):], frames=k),
+            "cont": scene.foot_contact(feet_s[0], feet_s[1], self.stable),
+            "coll": scene.scene_collision(s[at:], frames=k),
         }
         if stage >= 2:
             out["rot"] = smooth.rotation_smoothness(rot)
