@@ -117,10 +117,12 @@ class PerFrameSkin:
         size = (k * n, k * 96)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta", UserWarning)
-            matrix = torch.sparse_csr_tensor(_row_starts(rows, k * n), cols, values, size, check_invariants=False)
+            # 32-bit indices: the CPU's sparse kernels take them as they are (64-bit ones are converted every call)
+            matrix = torch.sparse_csr_tensor(_row_starts(rows, k * n).int(), cols.int(), values, size,
+                                             check_invariants=False)
             order = torch.argsort(cols, stable=True)  # by column, rows still ascending within one
-            transposed = torch.sparse_csr_tensor(_row_starts(cols[order], k * 96), rows[order], values[order],
-                                                 size[::-1], check_invariants=False)
+            transposed = torch.sparse_csr_tensor(_row_starts(cols[order], k * 96).int(), rows[order].int(),
+                                                 values[order], size[::-1], check_invariants=False)
         return cls(matrix, transposed, (k, n))
 
 
