@@ -1,10 +1,11 @@
 """The full three-stage optimization of both people over 7,725 frames (the paper's S4) on a synthetic problem, or
-(`--from-output OUT`) on a `hisc4d refine` output folder's inputs, timed per window in CPU seconds and extrapolated.
+(`--from-output OUT`) on a `hisc4d refine` output folder's inputs, in CPU and wall seconds, extrapolated to --frames.
 
 The problem is `hisc4d.optim.synthetic.make_problem`: the simulator's two walkers on a flat floor, the wearer's
 LiDAR on its head, the second person's points ray cast from it, inertial-suit errors on the initial motion. The
-open body model (13,348 vertices). Prints the time of each part, the peak resident memory, and the mean per-vertex
-error against the truth before and after.
+open body model (13,348 vertices). Both people are optimized side by side (--people-at-once, one torch thread
+each by default). Prints the time of each part with the load average, the peak resident memory, and the mean
+per-vertex error against the truth before and after.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ def peak_rss_gib() -> float:
 
 
 def from_output(args, body, config, device) -> None:
-    """Both people of a refiner output folder, windows timed in process CPU seconds (the machine is shared: its wall
-    clock says little), the 7,725-frame figure extrapolated from the per-frame cost."""
+    """Both people of a refiner output folder side by side, in process CPU seconds (the machine is shared: its wall
+    clock says less) and wall seconds, the 7,725-frame figure extrapolated from the per-frame cost."""
     from pathlib import Path
 
     import numpy as np
