@@ -40,9 +40,10 @@ struct VoxelMapOptions {
   double max_plane_thickness_m = 0.04;    // sqrt of the smallest eigenvalue of the neighbours' covariance
   double min_plane_extent_m = 0.03;       // sqrt of the middle one: the neighbours must not lie on a line
   // A voxel is matched only once it has been seen over this many scans (voxels of the first scan count at
-  // once): against a person walking beside the wearer, who leaves a trail of voxels each seen briefly. Off:
-  // at 20 scans the gym sequence lost too many planes (ATE 17.6 % against 8.5 %, docs/odometry.md).
-  int maturity_scans = 0;
+  // once): against a person walking beside the wearer, who leaves a trail of voxels each seen briefly (the
+  // demo's 30 s gym: ATE 1.2 % off, 0.16 % at 20 scans; docs/odometry.md). With one plane per voxel it had cost
+  // the gym too many planes; with the nearest-neighbour planes it does not.
+  int maturity_scans = 20;
 };
 
 class VoxelMap {
