@@ -2,6 +2,8 @@
 
 #include <time.h>
 
+#include <cstdint>
+
 namespace hisc::capture {
 
 namespace {
@@ -16,11 +18,16 @@ int64_t mono_now_ns() { return read_ns(CLOCK_MONOTONIC); }
 int64_t real_now_ns() { return read_ns(CLOCK_REALTIME); }
 
 ClockOffset sample_clock_offset() {
-  const int64_t real_before = read_ns(CLOCK_REALTIME);
-  const int64_t mono = read_ns(CLOCK_MONOTONIC);
-  const int64_t real_after = read_ns(CLOCK_REALTIME);
-  const int64_t real_mid = real_before + (real_after - real_before) / 2;
-  return {mono - real_mid, (real_after - real_before) / 2};
+  // The tightest of a few readings: a thread preempted between two clock reads would put milliseconds between them.
+  ClockOffset best{0, INT64_MAX};
+  for (int k = 0; k < 4; ++k) {
+    const int64_t real_before = read_ns(CLOCK_REALTIME);
+    const int64_t mono = read_ns(CLOCK_MONOTONIC);
+    const int64_t real_after = read_ns(CLOCK_REALTIME);
+    const ClockOffset c{mono - (real_before + (real_after - real_before) / 2), (real_after - real_before) / 2};
+    if (c.uncertainty_ns < best.uncertainty_ns) best = c;
+  }
+  return best;
 }
 
 }  // namespace hisc::capture

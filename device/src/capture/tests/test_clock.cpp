@@ -39,7 +39,7 @@ TEST(Clock, DatagramsCarryTheKernelReceiveTimeOnBothClocks) {
   BatchReceiver r(8, 2048);
   ASSERT_EQ(r.receive(s), 3);
   const int64_t mono_read = mono_now_ns();
-  const int64_t clocks_apart = real_now_ns() - mono_now_ns();
+  const int64_t clocks_apart = -sample_clock_offset().offset_ns;  // not two bare reads: a preemption between them
   for (int i = 0; i < 3; ++i) {
     const auto& d = r.datagram(i);
     ASSERT_EQ(d.size, 1u);
