@@ -335,7 +335,7 @@ def test_sync_with_the_device_odometry_is_at_most_2_ms(sim_capture, tmp_path):
     cap = open_capture(sim_capture)
     run_odometry(sim_capture, find_capture(sim_capture), tmp_path / "odom.tum")
     result = sync_capture(cap, read_tum(tmp_path / "odom.tum"))
-    assert "jump scans re-registered" in result.trajectory_source
+    assert result.jump_scans_registered >= 60 and result.trajectory_source == str(tmp_path / "odom.tum")
     for role in ("wearer", "second"):
         err = sync_error_s(result.performers[role].clock, true_clock(sim_capture, role),
                            cap.performers[role].mocap_time_s)

@@ -168,5 +168,5 @@ def refine_jump_poses(capture_root, trajectory: Trajectory, apex_times_s, p: Jum
                 progress()
     result.kept = len(jobs) - result.registered
     result.trajectory = Trajectory(times, refined[:, :3, 3], Rotation.from_matrix(refined[:, :3, :3]).as_quat(),
-                                   source=f"{trajectory.source} (jump scans re-registered)")
+                                   source=trajectory.source)
     return result

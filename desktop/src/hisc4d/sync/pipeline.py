@@ -72,8 +72,9 @@ class SyncResult:
     lidar_times_s: np.ndarray
     lidar_heights_m: np.ndarray
     performers: dict[str, PerformerSync]
-    trajectory_source: str
+    trajectory_source: str           # the trajectory file (later stages read it again)
     warnings: list[str]
+    jump_scans_registered: int = 0   # scans whose poses the jump scans replaced (jump_scans.py)
 
     def to_json(self) -> dict:
         def apex(a: Apex) -> dict:
@@ -82,6 +83,7 @@ class SyncResult:
 
         return {
             "trajectory": self.trajectory_source,
+            "jump_scans_registered": self.jump_scans_registered,
             "lidar_frames": int(len(self.lidar_times_s)),
             "lidar_apexes": [apex(a) for a in self.lidar_apexes],
             "performers": {
@@ -124,17 +126,17 @@ def aligned_pairs(pairs, alignments: list[JumpAlignment]):
     return [(replace(a, time_s=al.lidar_time_s), b) for (a, b), al in zip(pairs, alignments)]
 
 
-def _with_jump_scans(capture: Capture, trajectory: Trajectory, apexes: list[Apex]) -> tuple[Trajectory, str]:
-    """The trajectory with its poses through the jumps re-registered from the scans, and a warning if it could
-    not be (no scans in the capture folder, no still scan near a jump)."""
+def _with_jump_scans(capture: Capture, trajectory: Trajectory, apexes: list[Apex]) -> tuple[Trajectory, int, str]:
+    """The trajectory with its poses through the jumps re-registered from the scans, how many were, and a warning
+    if some could not be (no scans in the capture folder, no still scan near a jump)."""
     try:
         r = refine_jump_poses(capture.root, trajectory, [a.time_s for a in apexes])
     except HiscError as exc:
-        return trajectory, f"the jumps' LiDAR poses are the trajectory's: {exc}"
+        return trajectory, 0, f"the jumps' LiDAR poses are the trajectory's: {exc}"
     if r.jumps_without_reference or r.kept:
-        return r.trajectory, (f"{r.jumps_without_reference} jump(s) without a still scan nearby and {r.kept} scan(s) "
-                              "matching too little of it keep the trajectory's poses")
-    return r.trajectory, ""
+        return r.trajectory, r.registered, (f"{r.jumps_without_reference} jump(s) without a still scan nearby and "
+                                            f"{r.kept} scan(s) matching too little of it keep the trajectory's poses")
+    return r.trajectory, r.registered, ""
 
 
 def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = SyncConfig()) -> SyncResult:
@@ -150,8 +152,9 @@ def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = 
     if not lidar_apexes:
         raise HiscError(f"{trajectory.source}: no sync jump in the LiDAR height (prominence >= "
                         f"{config.jumps.min_prominence_m} m within {config.jumps.window_s} s)")
+    registered = 0
     if config.jump_scans:
-        trajectory, note = _with_jump_scans(capture, trajectory, lidar_apexes)
+        trajectory, registered, note = _with_jump_scans(capture, trajectory, lidar_apexes)
         warnings += [note] if note else []
         heights = lidar_heights(trajectory, config.lidar_up)
         lidar_apexes = find_apexes(trajectory.times_s, heights, config.jumps) or lidar_apexes
@@ -191,7 +194,7 @@ def sync_capture(capture: Capture, trajectory: Trajectory, config: SyncConfig = 
                                   alignments)
     if "wearer" not in out:
         raise HiscError(f"{capture.root}: no wearer's motion to synchronise")
-    return SyncResult(lidar_apexes, trajectory.times_s, heights, out, trajectory.source, warnings)
+    return SyncResult(lidar_apexes, trajectory.times_s, heights, out, trajectory.source, warnings, registered)
 
 
 def write_sync(result: SyncResult, capture: Capture, out_dir: Path, config: SyncConfig = SyncConfig()) -> Path:
