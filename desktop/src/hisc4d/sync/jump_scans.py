@@ -129,8 +129,8 @@ def _register(scan: Scan, along: PoseTrajectory, target, p: JumpScanParams) -> t
     return correction @ end, matched
 
 
-def refine_jump_poses(capture_root, trajectory: Trajectory, apex_times_s, p: JumpScanParams = JumpScanParams(),
-                      progress=None) -> JumpScanResult:
+def refine_jump_poses(capture_root, trajectory: Trajectory, apex_times_s,
+                      p: JumpScanParams = JumpScanParams()) -> JumpScanResult:
     """`trajectory` (poses at scan ends, sensor clock) with the poses of the scans within `p.half_window_s` of each
     apex re-registered against a still scan near it. A jump without a still scan nearby keeps its poses."""
     poses = trajectory.matrices()
@@ -164,8 +164,6 @@ def refine_jump_poses(capture_root, trajectory: Trajectory, apex_times_s, p: Jum
             if matched >= p.min_fitness:
                 refined[i] = pose
                 result.registered += 1
-            if progress is not None:
-                progress()
     result.kept = len(jobs) - result.registered
     result.trajectory = Trajectory(times, refined[:, :3, 3], Rotation.from_matrix(refined[:, :3, :3]).as_quat(),
                                    source=trajectory.source)
