@@ -1,4 +1,5 @@
-// hisc-odom: the device's LiDAR-inertial odometry run offline on a pcap + metadata or on a capture log.
+// hisc-odom: the device's LiDAR-inertial odometry run offline on a pcap + metadata or on a capture log (the
+// device's rotated capture-NNNN.lcm files given in order are read as one recording).
 // Writes the trajectory in TUM format (time x y z qx qy qz qw: the sensor's pose at each scan's end, time in
 // seconds of the sensor clock), optionally KITTI, and prints the time spent per scan.
 #include <CLI/CLI.hpp>
@@ -55,13 +56,17 @@ double peak_rss_mib() {
 int main(int argc, char** argv) {
   CLI::App app{"LiDAR-inertial odometry of an Ouster recording (pcap + metadata, or a capture log): "
                "the trajectory in TUM format."};
-  std::string input, log, meta, out, kitti, per_scan;
+  std::vector<std::string> inputs, logs;
+  std::string meta, out, kitti, per_scan;
   int64_t start_frame = 0, max_frames = -1, loops = 1;
   bool progress = false, no_body_mask = false;
   double tilt_deg = 45.0;
-  app.add_option("input", input, "pcap/pcapng file (metadata: --meta or the .json beside it) or capture log")
+  app.add_option("input", inputs, "pcap/pcapng file (metadata: --meta or the .json beside it) or capture log; "
+                                  "several: one recording in its order")
       ->check(CLI::ExistingFile);
-  app.add_option("--log", log, "a capture log (.lcm), instead of INPUT")->check(CLI::ExistingFile);
+  app.add_option("--log", logs, "capture logs (.lcm) in recording order, instead of INPUT (a device session: "
+                                "--log SESSION/capture-*.lcm); repeatable")
+      ->check(CLI::ExistingFile);
   app.add_option("--meta", meta, "metadata JSON (default: the log's OUSTER_METADATA or INPUT's .json)")
       ->check(CLI::ExistingFile);
   app.add_option("-o,--out", out, "TUM trajectory to write")->required();
@@ -78,13 +83,17 @@ int main(int argc, char** argv) {
   app.add_flag("--no-body-mask", no_body_mask, "keep points on a body below the sensor (not head-mounted)");
   app.add_flag("--progress", progress, "report progress on stderr");
   CLI11_PARSE(app, argc, argv);
-  if (input.empty() == log.empty()) {
-    std::cerr << "hisc-odom: error: give exactly one of INPUT or --log FILE\n";
+  if (inputs.empty() == logs.empty()) {
+    std::cerr << "hisc-odom: error: give either INPUT or --log FILE, not both and not neither\n";
     return 2;
   }
-  if (input.empty()) input = log;
+  if (inputs.empty()) inputs = logs;
+  // What messages about the whole recording name.
+  const std::string input = inputs.size() == 1 ? inputs.front()
+                                               : inputs.front() + " .. " + inputs.back() + " (" +
+                                                     std::to_string(inputs.size()) + " files)";
   try {
-    auto source = std::make_unique<ouster::PacketSource>(input, meta);
+    auto source = std::make_unique<ouster::PacketSource>(inputs, meta);
     const ouster::SensorInfo info = source->info();
     ScanOptions scan_options;
     scan_options.mask.enabled = !no_body_mask;
@@ -107,7 +116,7 @@ int main(int argc, char** argv) {
     ouster::Decoded batch;
     for (int64_t loop = 0; loop < loops; ++loop) {
       if (loop > 0) {
-        source = std::make_unique<ouster::PacketSource>(input, meta);
+        source = std::make_unique<ouster::PacketSource>(inputs, meta);
         shift_ns = last_ns + 50'000'000 - first_ns;
         seen = 0;
       }

@@ -55,6 +55,29 @@ class LcmInput : public DatagramInput {
   io::LcmLogReader reader_;
 };
 
+class ChainedInput : public DatagramInput {
+ public:
+  explicit ChainedInput(std::vector<std::string> paths) : paths_(std::move(paths)) {
+    for (const auto& p : paths_)
+      if (!std::filesystem::is_regular_file(p)) throw file_error(p, "no such file");
+  }
+  bool next(io::Datagram& out, std::optional<Stream>& stream) override {
+    for (;;) {
+      if (!current_) {
+        if (next_path_ == paths_.size()) return false;
+        current_ = open_datagrams(paths_[next_path_++]);
+      }
+      if (current_->next(out, stream)) return true;
+      current_.reset();
+    }
+  }
+
+ private:
+  std::vector<std::string> paths_;
+  size_t next_path_ = 0;
+  std::unique_ptr<DatagramInput> current_;
+};
+
 SensorInfo log_metadata(const std::string& path) {
   io::LcmLogReader reader(path);
   io::LcmEvent e;
@@ -77,6 +100,12 @@ std::unique_ptr<DatagramInput> open_datagrams(const std::string& path) {
   return std::make_unique<PcapInput>(path);
 }
 
+std::unique_ptr<DatagramInput> open_datagrams(const std::vector<std::string>& paths) {
+  if (paths.empty()) throw Error("no input files");
+  if (paths.size() == 1) return open_datagrams(paths.front());
+  return std::make_unique<ChainedInput>(paths);
+}
+
 SensorInfo input_metadata(const std::string& input, const std::string& metadata_path) {
   if (!metadata_path.empty()) return load_metadata(metadata_path);
   if (io::is_lcm_log(input)) return log_metadata(input);
@@ -87,7 +116,11 @@ SensorInfo input_metadata(const std::string& input, const std::string& metadata_
 }
 
 PacketSource::PacketSource(const std::string& input, const std::string& metadata_path)
-    : input_(input), datagrams_(open_datagrams(input)), decoder_(input_metadata(input, metadata_path)) {}
+    : datagrams_(open_datagrams(input)), decoder_(input_metadata(input, metadata_path)) {}
+
+PacketSource::PacketSource(const std::vector<std::string>& inputs, const std::string& metadata_path)
+    : datagrams_(open_datagrams(inputs)),
+      decoder_(input_metadata(inputs.front(), metadata_path)) {}
 
 bool PacketSource::next(Decoded& out) {
   if (damage_) {

@@ -1,8 +1,10 @@
 #pragma once
-// A pcap/pcapng file or an LCM log of one Ouster sensor, with its metadata, decoded step by step.
+// A pcap/pcapng file or an LCM log of one Ouster sensor, with its metadata, decoded step by step; or several
+// in recording order (the device's rotated capture-NNNN.lcm files) as one stream.
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "io/error.hpp"
 #include "ouster/decoder.hpp"
@@ -24,6 +26,9 @@ class DatagramInput {
 // Pcap or LCM log, told apart by the LCM sync word at byte 0.
 std::unique_ptr<DatagramInput> open_datagrams(const std::string& path);
 
+// The datagrams of every file in turn, each opened when the one before it ends (all must exist now).
+std::unique_ptr<DatagramInput> open_datagrams(const std::vector<std::string>& paths);
+
 // The metadata of an input: `metadata_path` if given; else the log's first OUSTER_METADATA message,
 // or for a pcap the .json of the same name beside it.
 SensorInfo input_metadata(const std::string& input, const std::string& metadata_path);
@@ -31,9 +36,13 @@ SensorInfo input_metadata(const std::string& input, const std::string& metadata_
 class PacketSource {
  public:
   PacketSource(const std::string& input, const std::string& metadata_path = "");
+  // Files in recording order, one stream: a frame whose packets straddle two files assembles whole. The
+  // metadata is `metadata_path`, else the first file's.
+  PacketSource(const std::vector<std::string>& inputs, const std::string& metadata_path = "");
 
   // Appends what the next datagrams give; false once everything was delivered. A damaged input throws
-  // hisc::Error naming the file, on the call after everything before the damage (open frames too).
+  // hisc::Error naming the file, on the call after everything before the damage (open frames too); the files
+  // after a damaged one are not read.
   bool next(Decoded& out);
 
   const SensorInfo& info() const { return decoder_.info(); }
@@ -41,7 +50,6 @@ class PacketSource {
   DecodeStats stats() const { return decoder_.stats(); }
 
  private:
-  std::string input_;
   std::unique_ptr<DatagramInput> datagrams_;
   Decoder decoder_;
   bool done_ = false;
