@@ -8,6 +8,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from hisc4d.capture.device_log import log_files
 from hisc4d.errors import HiscError
 from hisc4d.paths import REPO_ROOT
 from hisc4d.slam.scans import CaptureFiles
@@ -42,24 +43,28 @@ def odometry_executable(explicit: str | Path | None = None) -> Path:
 
 def run_odometry(capture: Path, files: CaptureFiles, out_tum: Path, executable: str | Path | None = None
                  ) -> Trajectory:
-    """Runs hisc-odom on the capture and reads the trajectory it writes. A capture folder's LCM log is preferred:
-    it holds the IMU packets (the simulator's pcap holds only the lidar's)."""
+    """Runs hisc-odom on the capture and reads the trajectory it writes. A capture folder's LCM logs (every file
+    of a device session, in recording order) are preferred: they hold the IMU packets (the simulator's pcap holds
+    only the lidar's)."""
     exe = odometry_executable(executable)
-    logs = sorted(Path(capture).glob("*.lcm")) if Path(capture).is_dir() else []
+    logs = log_files(Path(capture)) if Path(capture).is_dir() else []
     if logs:
-        files = CaptureFiles(logs[0], None, True)
+        files = CaptureFiles(tuple(logs), None, True)
     # Written aside and moved into place when whole: a crashed run must leave nothing a rerun would reuse.
     partial = Path(out_tum).with_name(Path(out_tum).name + ".partial")
+    cmd = [str(exe)]
     if files.is_log:
-        cmd = [str(exe), "--log", str(files.lidar), "-o", str(partial)]
+        for log in files.lidar:
+            cmd += ["--log", str(log)]
     else:
-        cmd = [str(exe), str(files.lidar), "-o", str(partial)]
+        cmd += [str(f) for f in files.lidar]
         if files.meta is not None:
-            cmd[2:2] = ["--meta", str(files.meta)]
-    proc = subprocess.run(cmd + ["--progress"], stdout=subprocess.PIPE, stderr=None, text=True)
+            cmd += ["--meta", str(files.meta)]
+    cmd += ["-o", str(partial), "--progress"]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=None, text=True)
     if proc.returncode != 0:
         partial.unlink(missing_ok=True)
-        raise HiscError(f"{exe.name} failed on {files.lidar} (exit {proc.returncode}; its message is above)")
+        raise HiscError(f"{exe.name} failed on {files.name} (exit {proc.returncode}; its message is above)")
     try:
         trajectory = read_tum(partial)
     except HiscError:

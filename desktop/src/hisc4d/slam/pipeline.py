@@ -121,7 +121,7 @@ def make_keyframes(capture: Path, odom: Trajectory, p: SlamParams, progress: boo
     if reader.damage:
         print(f"hisc4d: warning: {reader.damage}")
     if len(times) < 2:
-        raise HiscError(f"{files.lidar}: only {len(times)} of the {len(wanted)} keyframe scans of the trajectory "
+        raise HiscError(f"{files.name}: only {len(times)} of the {len(wanted)} keyframe scans of the trajectory "
                         "were found in the capture (is the trajectory from this capture?)")
     order = np.argsort(times)
     return Keyframes(np.array(times)[order], np.array(ids)[order], np.stack(levels)[order],

@@ -1,9 +1,10 @@
 """The LiDAR scans of a capture, read only for the frames asked for (SLAM needs keyframes, not all 20 a second).
 
-A capture is a folder (the simulator's or a converted one: `ouster.pcap` + `ouster.json`, or the device's
-`capture.lcm`), or one pcap / LCM file. Frames are chosen by their scan-end time; only their packets are decoded,
-with the project's own decoder (`hisc4d.io.ouster`). A classic pcap of whole datagrams is walked by a small
-record scanner (a few microseconds a record); anything else goes through the general readers.
+A capture is a folder (the simulator's or a converted one: `ouster.pcap` + `ouster.json`; or the device's session:
+its capture-NNNN.lcm files, read in recording order as one stream, or a simulated `capture.lcm`), or one pcap / LCM
+file. Frames are chosen by their scan-end time; only their packets are decoded, with the project's own decoder
+(`hisc4d.io.ouster`). A classic pcap of whole datagrams is walked by a small record scanner (a few microseconds a
+record); anything else goes through the general readers.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hisc4d.capture.device_log import log_files
 from hisc4d.errors import HiscError, file_error
 from hisc4d.io.ouster.frames import decode_frame, window_slots
 from hisc4d.io.ouster.metadata import SensorInfo
@@ -29,9 +31,16 @@ NS = 1e-9
 
 @dataclass(frozen=True)
 class CaptureFiles:
-    lidar: Path          # the pcap or LCM log holding the Ouster packets
-    meta: Path | None    # metadata JSON (None: the log's own)
+    lidar: tuple[Path, ...]  # the pcap, or the LCM logs in recording order, holding the Ouster packets
+    meta: Path | None        # metadata JSON (None: the first log's own)
     is_log: bool
+
+    @property
+    def name(self) -> str:
+        """The capture in messages: its file, or the first and last of several logs."""
+        if len(self.lidar) == 1:
+            return str(self.lidar[0])
+        return f"{self.lidar[0]} .. {self.lidar[-1]} ({len(self.lidar)} files)"
 
 
 @dataclass
@@ -44,7 +53,8 @@ class Scan:
 
 
 def find_capture(path: str | Path, meta: str | Path | None = None) -> CaptureFiles:
-    """The packet file of a capture folder (ouster.pcap beside its json first, else capture.lcm) or file."""
+    """The packet files of a capture folder (ouster.pcap beside its json first, else the session's LCM logs in
+    recording order) or file."""
     path = Path(path)
     meta = Path(meta) if meta is not None else None
     if path.is_dir():
@@ -52,23 +62,23 @@ def find_capture(path: str | Path, meta: str | Path | None = None) -> CaptureFil
         for pcap in pcaps:
             json = pcap.with_suffix(".json")
             if meta is not None or json.is_file():
-                return CaptureFiles(pcap, meta or json, False)
-        logs = sorted(path.glob("*.lcm"))
+                return CaptureFiles((pcap,), meta or json, False)
+        logs = log_files(path)
         if logs:
-            return CaptureFiles(logs[0], meta, True)
-        raise file_error(path, "no Ouster capture here (an ouster.pcap with its .json, or an LCM log)")
+            return CaptureFiles(tuple(logs), meta, True)
+        raise file_error(path, "no Ouster capture here (an ouster.pcap with its .json, or LCM logs)")
     if not path.is_file():
         raise file_error(path, "no such capture file or folder")
     if is_lcm_log(path):
-        return CaptureFiles(path, meta, True)
+        return CaptureFiles((path,), meta, True)
     json = meta or path.with_suffix(".json")
     if not json.is_file():
         raise file_error(path, "a pcap without metadata: give --meta (no .json of the same name beside it)")
-    return CaptureFiles(path, json, False)
+    return CaptureFiles((path,), json, False)
 
 
 def sensor_info(files: CaptureFiles) -> SensorInfo:
-    return resolve_metadata(files.lidar, files.meta)
+    return resolve_metadata(files.lidar[0], files.meta)
 
 
 def _whole_pcap_payloads(path: Path) -> Iterator[bytes] | None:
@@ -123,30 +133,32 @@ def _pcap_udp(path: Path, limit: int | None = None) -> Iterator[memoryview]:
 
 
 def _streams(files: CaptureFiles, info: SensorInfo, fmt: PacketFormat) -> Iterator[tuple[str, bytes]]:
-    """(kind, payload) of every lidar/IMU datagram, in file order; damage raises after what came before it.
-    Payloads of the fast pcap path are lazy views: only the bytes looked at are read from the file."""
-    fast = None if files.is_log else _whole_pcap_payloads(files.lidar)
-    if fast is not None:
-        lidar, imu = fmt.lidar_packet_size, fmt.imu_packet_size
-        for p in fast:
-            n = len(p)
-            if n == lidar:
-                yield "lidar", p
-            elif n == imu:
-                yield "imu", p
-        return
+    """(kind, payload) of every lidar/IMU datagram of every file, in recording order; damage raises, naming the
+    file, after what came before it (the files after it are not read). Payloads of the fast pcap path are lazy
+    views: only the bytes looked at are read from the file."""
     classify = StreamClassifier(info, fmt)
-    datagrams, damage = open_datagrams(files.lidar)
-    for d in datagrams:
-        kind = classify(d)
-        if kind is not None:
-            yield kind, d.payload
-    if damage():
-        raise HiscError(damage())
+    lidar, imu = fmt.lidar_packet_size, fmt.imu_packet_size
+    for path in files.lidar:
+        fast = None if files.is_log else _whole_pcap_payloads(path)
+        if fast is not None:
+            for p in fast:
+                n = len(p)
+                if n == lidar:
+                    yield "lidar", p
+                elif n == imu:
+                    yield "imu", p
+            continue
+        datagrams, damage = open_datagrams(path)
+        for d in datagrams:
+            kind = classify(d)
+            if kind is not None:
+                yield kind, d.payload
+        if damage():
+            raise HiscError(damage())
 
 
 class ScanReader:
-    """Reads the chosen frames of a capture in one pass over its file."""
+    """Reads the chosen frames of a capture in one pass over its files."""
 
     def __init__(self, files: CaptureFiles, info: SensorInfo | None = None):
         self.files = files
@@ -157,8 +169,8 @@ class ScanReader:
 
     def read(self, end_times: np.ndarray | None = None, tolerance_s: float | None = None) -> Iterator[Scan]:
         """Frames whose scan-end time lies within `tolerance_s` (default a quarter frame) of one of
-        `end_times` (s); every frame when None. Damage to the file ends the frames after everything before it,
-        and `self.damage` says what happened."""
+        `end_times` (s); every frame when None. A frame whose packets straddle two files is read whole. Damage to
+        a file ends the frames after everything before it, and `self.damage` says what happened."""
         info, fmt = self.info, self.fmt
         period = 1.0 / info.fps
         tol = 0.25 * period if tolerance_s is None else tolerance_s
@@ -225,14 +237,14 @@ class ImuData:
 
 
 def read_imu(capture: str | Path, files: CaptureFiles, info: SensorInfo, seconds: float = 10.0) -> ImuData:
-    """The IMU samples of a capture's first `seconds`: from its LCM log when there is one (a simulated or
+    """The IMU samples of a capture's first `seconds`: from its LCM logs when it has them (a simulated or
     device capture keeps IMU packets only there), else from the packet file."""
     from hisc4d.io.lcmlog import LcmLogReader
     from hisc4d.msgs import raw_packet_t
 
     fmt = make_packet_format(info)
     capture = Path(capture)
-    logs = [files.lidar] if files.is_log else sorted(capture.glob("*.lcm")) if capture.is_dir() else []
+    logs = list(files.lidar) if files.is_log else log_files(capture) if capture.is_dir() else []
     ts, acc, gyr = [], [], []
 
     def add(p: bytes) -> bool:
@@ -245,11 +257,15 @@ def read_imu(capture: str | Path, files: CaptureFiles, info: SensorInfo, seconds
         return (int(ts[-1][-1]) - int(ts[0][0])) * NS >= seconds
 
     try:
-        if logs:
-            with LcmLogReader(logs[0]) as reader:
+        for log in logs:
+            enough = False
+            with LcmLogReader(log) as reader:
                 for ev in reader:
                     if ev.channel == "OUSTER_IMU" and add(bytes(raw_packet_t.decode(ev.data).data)):
+                        enough = True
                         break
+            if enough or reader.damage:
+                break  # a damaged file: the samples before it serve, a later file would leave a gap
         else:
             for kind, p in _streams(files, info, fmt):
                 if kind == "imu" and add(bytes(p)):
