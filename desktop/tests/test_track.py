@@ -33,8 +33,34 @@ def test_static_map_keeps_what_moved():
     static = StaticMap.of_points(floor(200_000, rng), 0.05)
     again = floor(5000, rng, 4.0)  # the floor seen again
     person = np.c_[rng.normal(1.0, 0.1, (500, 2)), rng.uniform(0.3, 1.7, 500)]
-    assert static.dynamic(again).mean() < 0.01
-    assert static.dynamic(person).all()
+    assert static.dynamic(again, np.array([0.0, 0.0, 1.7])).mean() < 0.01
+    assert static.dynamic(person, np.array([0.0, 0.0, 1.7])).all()
+
+
+def wall_seen_from(sensor: np.ndarray, yaw_deg: float, wall_y: float = 26.0, columns: int = 1024) -> np.ndarray:
+    """The returns on a wall (y = wall_y, 0-6 m high) of a 1024-column, 0.35-degree-row scanner at `sensor`,
+    turned by yaw_deg: one return a beam, so the returns lie a beam spacing apart (16 cm at 26 m)."""
+    az = np.radians(np.arange(60.0, 120.0, 360.0 / columns) + yaw_deg)
+    el = np.radians(np.arange(-22.5, 22.5, 45.0 / 128))
+    a, e = np.meshgrid(az, el)
+    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+    t = (wall_y - sensor[1]) / d[:, 1]
+    p = sensor + t[:, None] * d
+    return p[(p[:, 2] > 0) & (p[:, 2] < 6)]
+
+
+def test_static_map_keeps_far_walls_static_and_a_person_near_a_wall_moving():
+    sensor = np.array([0.0, 0.0, 1.7])
+    # the map: the wall from two keyframes 4 m apart; the frame: from between them, its pose 0.3 degrees off
+    wall_map = np.vstack([wall_seen_from(sensor + [2.0, 0.0, 0.0], 0.0), wall_seen_from(sensor + [-2.0, 0.0, 0.0], 0.1)])
+    rng = np.random.default_rng(4)
+    near_wall = np.c_[rng.uniform(-2, 2, 4000), np.full(4000, 3.25), rng.uniform(0, 2.5, 4000)]
+    static = StaticMap.of_points(np.vstack([wall_map, near_wall]), 0.05)
+    frame = wall_seen_from(sensor, 0.3)
+    assert len(frame) > 1000
+    assert static.dynamic(frame, sensor).mean() < 0.001  # 14 cm of pose error and 16 cm between the map's points
+    person = np.c_[rng.normal(0.5, 0.15, 500), rng.uniform(2.8, 3.05, 500), rng.uniform(0.3, 1.7, 500)]
+    assert static.dynamic(person, sensor).all()  # its back 20 cm before a wall
 
 
 def test_cluster_detector_boxes_people_only():
@@ -71,6 +97,66 @@ def test_track_follows_the_imu_through_gaps_and_past_a_distractor():
     assert err.max() < 0.1, err.max()
     assert not tr.accepted[120:160].any()
     assert np.all(np.linalg.norm(tr.box_xy[tr.accepted] - truth[tr.accepted], axis=1) < 0.2)  # never the distractor
+
+
+def box(xy) -> Box:
+    return Box(np.r_[xy, 0.9], np.array([0.5, 0.5, 1.7]))
+
+
+def walk_beside(n: int = 400, rate: float = 20.0, side_m: float = 1.0):
+    """The wearer standing 2 s, then walking a quarter circle of 6 m radius; the second person `side_m` to its left
+    the whole time. The second suit's path drifts and starts elsewhere."""
+    t = np.arange(n) / rate
+    s = np.clip(t - 2.0, 0, None) * 1.2 / 6.0  # angle along the arc
+    wearer = np.c_[6.0 * np.sin(s), 6.0 * (1 - np.cos(s))]
+    heading = np.c_[np.cos(s), np.sin(s)]
+    second = wearer + side_m * np.c_[-heading[:, 1], heading[:, 0]]
+    imu = second + np.c_[0.02 * t, -0.01 * t] + [-3.0, 4.0]
+    return wearer, second, imu
+
+
+def test_track_never_takes_the_wearer_walking_beside_at_1_m():
+    rng = np.random.default_rng(5)
+    wearer, second, imu = walk_beside()
+    boxes = []
+    for i in range(len(wearer)):
+        frame = [box(wearer[i] + rng.normal(0, 0.05, 2))]  # the wearer's own shoulders and arms, in every scan
+        if rng.random() < 0.7:
+            frame.append(box(second[i] + rng.normal(0, 0.03, 2)))
+        boxes.append(frame)
+    wearer_localised = wearer + rng.normal(0, 0.02, wearer.shape)
+    tr = track(boxes, imu, 20.0, TrackParams(), wearer_xy=wearer_localised)
+    taken = tr.box_xy[tr.accepted]
+    assert tr.accepted.sum() > 0.6 * len(wearer)
+    assert np.linalg.norm(taken - wearer[tr.accepted], axis=1).min() > 0.8  # never the wearer
+    assert np.linalg.norm(tr.position_xy - second, axis=1).max() < 0.1
+
+
+def test_track_starts_on_the_person_not_on_a_static_box_while_the_suit_stands_still():
+    """The second person stands still, hidden (behind the wearer) but for a few frames, walks, and stands hidden
+    again; a static box (a wall's returns the map missed) is seen in most frames and crumbs come and go. While the
+    suit stands still the static box fits its motion as well as the person does: only the walk tells them apart."""
+    rng = np.random.default_rng(6)
+    n, rate = 600, 20.0
+    t = np.arange(n) / rate
+    s = np.clip(t - 8.0, 0, 12.0)  # standing 8 s, walking 12 s, standing
+    truth = np.c_[-1.0 + 2.5 * np.sin(0.25 * s), -3.6 - 0.6 * s]
+    imu = truth + np.c_[0.015 * t, 0.01 * t] + [1.0, 3.6]  # the suit placed at W's origin, drifting
+    clutter = np.array([11.7, -2.9])
+    boxes = []
+    for i in range(n):
+        walking = 0.0 < s[i] < 12.0
+        frame = [box(clutter + rng.normal(0, 0.03, 2))] if rng.random() < 0.9 else []
+        if (walking and rng.random() < 0.7) or 120 <= i < 125:
+            frame.append(box(truth[i] + rng.normal(0, 0.03, 2)))
+        frame += [box(rng.uniform([-3, -27], [12, 2])) for _ in range(rng.poisson(1.0))]
+        boxes.append(frame)
+    tr = track(boxes, imu, rate, TrackParams())
+    assert np.linalg.norm(tr.box_xy[tr.start_frame] - truth[tr.start_frame]) < 0.1
+    assert np.all(np.linalg.norm(tr.box_xy[tr.accepted] - truth[tr.accepted], axis=1) < 0.2)  # never clutter
+    err = np.linalg.norm(tr.position_xy - truth, axis=1)
+    assert err[(s > 0) & (s < 12)].max() < 0.1
+    assert err.max() < 0.25  # hidden for 10 s at the end: the suit's drift since
 
 
 def test_track_without_any_candidate_is_an_error():

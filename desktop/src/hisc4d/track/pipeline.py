@@ -31,6 +31,8 @@ TRACK_FILE = "track.json"
 @dataclass
 class TrackConfig:
     static_voxel_m: float = 0.05   # the static map's voxels (dilated by one): returns within them are the scene
+    static_tolerance_m: float = 0.1  # ... and returns this near a map point
+    static_beams: float = 3.0      # ... or, far away, this many beam spacings at their range
     crop_radius_m: float = 0.6     # the person's points: dynamic returns this near (horizontally) its position
     wearer_margin_m: float = 0.08  # returns this near the wearer's placed mesh (Baseline 2) are the wearer
     track: TrackParams = field(default_factory=TrackParams)
@@ -80,12 +82,18 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     s_poses, s_trans = suit_smpl(bvh, body, betas)
     w_T_suit = np.array(calib["world_T_suit"][ROLE])
     w_T_traj = world_T_trajectory(traj, np.array(calib["world_T_lidar0"]))
-    static = StaticMap.of_points(map_points @ w_T_traj[:3, :3].T + w_T_traj[:3, 3], config.static_voxel_m)
+    static = StaticMap.of_points(map_points @ w_T_traj[:3, :3].T + w_T_traj[:3, 3], config.static_voxel_m,
+                                 2 * np.pi / int(calib["columns"]), config.static_beams, config.static_tolerance_m)
     world_traj = traj.transformed(w_T_traj)
     wearer_path = out_dir / PERSONS_DIR / "wearer" / "baseline2.npz"
     if not wearer_path.is_file():
         raise file_error(wearer_path, "no Baseline 2 of the wearer (run the localisation first)")
-    wearer = WearerBody(body, load_person(wearer_path), config.wearer_margin_m)
+    wearer_result = load_person(wearer_path)
+    if len(wearer_result.lidar_time_s) != len(times) or not np.allclose(wearer_result.lidar_time_s, times, atol=1e-6):
+        raise file_error(wearer_path, f"its frames are not the {len(times)} LiDAR frames of {ROLE}_at_lidar.npz")
+    wearer = WearerBody(body, wearer_result, config.wearer_margin_m)
+    wearer_xy = (wearer_result.trans + rest_joints(body, wearer_result.betas)[0])[:, :2]
+    wearer_xy[~wearer_result.valid] = np.nan
     n = len(times)
     world_T_lidar = world_traj.at(times)
     boxes: list[list] = [[] for _ in range(n)]
@@ -93,7 +101,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     dynamic_pixels: list[np.ndarray] = [np.zeros(0, np.int64) for _ in range(n)]
     seen = np.zeros(n, bool)
     for f in tqdm(world_frames(capture, traj, w_T_traj, times), total=n, desc="track: frames", disable=not progress):
-        keep = static.dynamic(f.points)
+        keep = static.dynamic(f.points, f.world_T_lidar[:3, 3])
         keep[keep] = wearer.outside(f.index, f.points[keep], f.world_T_lidar[:3, 3])
         d = f.points[keep]
         dynamic[f.index], dynamic_pixels[f.index] = d.astype(np.float32), f.pixels[keep]
@@ -106,7 +114,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
 
     p1, t1 = place(s_poses, s_trans, w_T_suit, pelvis_rest)
     try:
-        tr = track(boxes, (t1 + pelvis_rest)[:, :2], rate, config.track)
+        tr = track(boxes, (t1 + pelvis_rest)[:, :2], rate, config.track, wearer_xy)
     except ValueError as exc:
         raise HiscError(f"{capture.root}: the second person was not found ({exc})") from None
     yaw = 0.0
@@ -114,7 +122,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     if config.refine_yaw and tr.accepted.sum() >= 3:
         p2, t2, yaw = refine_yaw(s_poses, s_trans, w_T_suit, pelvis_rest, t1 + pelvis_rest, tr.box_xy, tr.accepted,
                                  tr.start_frame)
-        tr = track(boxes, (t2 + pelvis_rest)[:, :2], rate, config.track)
+        tr = track(boxes, (t2 + pelvis_rest)[:, :2], rate, config.track, wearer_xy)
 
     # Baseline 1: the suit alone, its start put on the person's first box
     t1 = t1.copy()
