@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from hisc4d.body.layer import BodyModel
 from hisc4d.localize.imu_pose import rest_joints
-from hisc4d.track.association import TrackParams, track
+from hisc4d.track.association import TrackParams, gap_filled_offset, track
 from hisc4d.track.background import StaticMap
 from hisc4d.track.detector import Box, ClusterDetector
 from hisc4d.track.second_person import IcpParams, icp_translation, posed, refine_yaw
@@ -157,6 +157,21 @@ def test_track_starts_on_the_person_not_on_a_static_box_while_the_suit_stands_st
     err = np.linalg.norm(tr.position_xy - truth, axis=1)
     assert err[(s > 0) & (s < 12)].max() < 0.1
     assert err.max() < 0.25  # hidden for 10 s at the end: the suit's drift since
+
+
+def test_gap_filled_offset_moves_as_the_suit_between_placed_frames():
+    truth, imu = walk(300)
+    placed = np.zeros(300, bool)
+    placed[[20, 21, 22, 23, 24, 25, 200, 201, 202, 203, 204]] = True
+    xy = np.full((300, 2), np.nan)
+    xy[placed] = truth[placed]
+    xy[22] += [0.5, 0.0]  # one bad registration among its neighbours
+    offset = gap_filled_offset(placed, xy, imu, 20.0, TrackParams())
+    err = np.linalg.norm(imu + offset - truth, axis=1)
+    # elsewhere the suit's motion: off by at most its drift (2.5 cm/s) since the nearest placed frame
+    since_s = np.abs(np.arange(300)[:, None] - np.flatnonzero(placed)[None]).min(1) / 20.0
+    assert np.all(err <= 0.025 * since_s + 0.015), (err - 0.025 * since_s).max()
+    assert err[placed].max() < 0.015  # the bad one too
 
 
 def test_track_without_any_candidate_is_an_error():

@@ -132,11 +132,18 @@ def track(boxes: list[list[Box]], imu_xy: np.ndarray, rate_hz: float, p: TrackPa
     boxes = confirmed_boxes(boxes, imu_xy, p)
     start, start_xy = choose_start(boxes, imu_xy, p)
     accepted, xy = _follow(boxes, imu_xy, start, start_xy, p.gate_m)
-    f = np.flatnonzero(accepted)
+    offset = gap_filled_offset(accepted, xy, imu_xy, rate_hz, p)
+    return Track(accepted, xy, offset, imu_xy + offset, start)
+
+
+def gap_filled_offset(found: np.ndarray, xy: np.ndarray, imu_xy: np.ndarray, rate_hz: float,
+                      p: TrackParams = TrackParams()) -> np.ndarray:
+    """(F, 2) the offset from the suit's pelvis (F, 2) to the positions xy (F, 2) of the frames where the person was
+    found (F,): median-filtered against single wrong ones, interpolated across the others, smoothed."""
+    f = np.flatnonzero(found)
     raw = xy[f] - imu_xy[f]
     if len(f) >= p.median_frames:
         raw = median_filter(raw, size=(p.median_frames, 1), mode="nearest")
-    frames = np.arange(len(boxes))
+    frames = np.arange(len(imu_xy))
     offset = np.column_stack([np.interp(frames, f, raw[:, k]) for k in range(2)])
-    offset = gaussian_filter1d(offset, p.smooth_s * rate_hz, axis=0, mode="nearest")
-    return Track(accepted, xy, offset, imu_xy + offset, start)
+    return gaussian_filter1d(offset, p.smooth_s * rate_hz, axis=0, mode="nearest")

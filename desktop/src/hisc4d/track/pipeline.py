@@ -17,7 +17,7 @@ from hisc4d.errors import HiscError, file_error
 from hisc4d.localize.imu_pose import fit_betas_to_skeleton, place, read_resampled, rest_joints, suit_smpl
 from hisc4d.metrics.results import PERSONS_DIR, POINTS_FILE, PersonResult, load_person
 from hisc4d.slam.trajectory import Trajectory
-from hisc4d.track.association import Track, TrackParams, track
+from hisc4d.track.association import Track, TrackParams, gap_filled_offset, track
 from hisc4d.track.background import StaticMap
 from hisc4d.track.detector import ClusterDetector, Detector
 from hisc4d.track.frames import to_sensor, world_frames
@@ -128,6 +128,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     t1 = t1.copy()
     t1[:, :2] += tr.box_xy[tr.start_frame] - (t1 + pelvis_rest)[tr.start_frame, :2]
     # the tracked position with the suit's height, then ICP of the visible vertices per frame
+    suit_xy = (t2 + pelvis_rest)[:, :2]
     t2 = t2.copy()
     t2[:, :2] = tr.position_xy - pelvis_rest[:2]
     crops, crop_pixels = [], []
@@ -139,14 +140,19 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     verts, _ = posed(body, p2, t2, betas)
     alt, cols = np.array(calib["beam_altitudes_deg"]), int(calib["columns"])
     shifts = np.zeros((n, 3))
-    icp_frames = 0
+    placed = np.zeros(n, bool)
     for i in tqdm(range(n), desc="track: ICP", disable=not progress):
         if len(crops[i]) < config.icp.min_points:
             continue
         s, pairs = icp_translation(verts[i], world_T_lidar[i], crops[i], alt, cols, config.icp)
         if pairs >= config.icp.min_pairs:
-            shifts[i], icp_frames = s, icp_frames + 1
+            shifts[i], placed[i] = s, True
     t2 = t2 + shifts
+    if placed.any():
+        # frames without ICP: the suit's motion from the ICP-placed frames around them (a box's centre is that of
+        # the side in view, up to 0.4 m from the pelvis; the registered body is not)
+        offset = gap_filled_offset(placed, (t2 + pelvis_rest)[:, :2], suit_xy, rate, config.track)
+        t2[~placed, :2] = (suit_xy + offset)[~placed] - pelvis_rest[:2]
 
     use = valid & seen
     b1 = PersonResult(ROLE, "baseline1", times, p1, t1, betas, valid)
@@ -158,7 +164,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
               "frames_with_candidates": int(sum(bool(b) for b in boxes)),
               "frames_tracked": int(tr.accepted.sum()), "start_frame": int(tr.start_frame),
               "start_xy_m": tr.box_xy[tr.start_frame].tolist(), "yaw_refinement_deg": float(np.degrees(yaw)),
-              "icp_frames": int(icp_frames), "mean_points": float(counts[counts > 0].mean()) if counts.any() else 0.0,
+              "icp_frames": int(placed.sum()), "mean_points": float(counts[counts > 0].mean()) if counts.any() else 0.0,
               "betas": betas.tolist(), "bone_length_rms_m": bone_rms,
               "detector": type(detector).__name__, "config": asdict(config)}
     pixels = np.concatenate(crop_pixels) if counts.sum() else np.zeros(0, np.int64)
