@@ -1,5 +1,6 @@
 #pragma once
-// Voxel-grid downsampling: the first point of each occupied voxel, in input order.
+// Voxel-grid downsampling: of each occupied voxel the point nearest the voxel's centroid, in the voxels' order of
+// first appearance. Not the first point: which point comes first depends on its noise (see the tests).
 #include "odometry/types.hpp"
 
 namespace hisc::odometry {

@@ -25,7 +25,7 @@ struct OdometryOptions {
   double registration_voxel_m = 1.0;
   double min_registration_voxel_m = 0.1, max_registration_voxel_m = 1.5;
   int min_registration_points = 1200, max_registration_points = 2500;
-  double insertion_voxel_m = 0.15;    // scan downsampling for the map
+  double insertion_voxel_m = 0.1;     // scan downsampling for the map
   double initial_threshold_m = 1.0;   // correspondence distance before the motion model has statistics
   double min_threshold_m = 0.2;
   double max_threshold_m = 2.0;

@@ -65,13 +65,15 @@ std::optional<Plane> VoxelMap::plane_near(const Vec3& p, double max_distance) co
   const Eigen::Vector3f q = p.cast<float>();
   std::array<float, kMaxNeighbours> best_d2;
   std::array<const Eigen::Vector3f*, kMaxNeighbours> best{};
+  std::array<bool, kMaxNeighbours> best_young{};
   best_d2.fill(float(options_.max_neighbour_distance_m * options_.max_neighbour_distance_m));
   int found = 0;
   for (int dx = 0; dx < 2; ++dx)
     for (int dy = 0; dy < 2; ++dy)
       for (int dz = 0; dz < 2; ++dz) {
         const auto it = voxels_.find(low + VoxelKey(dx, dy, dz));
-        if (it == voxels_.end() || !usable(it->second)) continue;
+        if (it == voxels_.end()) continue;
+        const bool young = !usable(it->second);
         for (const Eigen::Vector3f& m : it->second.points) {
           const float d2 = (m - q).squaredNorm();
           if (d2 >= best_d2[size_t(k - 1)]) continue;
@@ -79,14 +81,19 @@ std::optional<Plane> VoxelMap::plane_near(const Vec3& p, double max_distance) co
           while (i > 0 && best_d2[size_t(i - 1)] > d2) {
             best_d2[size_t(i)] = best_d2[size_t(i - 1)];
             best[size_t(i)] = best[size_t(i - 1)];
+            best_young[size_t(i)] = best_young[size_t(i - 1)];
             --i;
           }
           best_d2[size_t(i)] = d2;
           best[size_t(i)] = &m;
+          best_young[size_t(i)] = young;
           found = std::min(found + 1, k);
         }
       }
   if (found < k) return std::nullopt;
+  // A young surface among the nearest hides the point: matched past it to an older surface, the point would pull
+  // the scan towards where the map is mature (a pillar's new side face onto its known front face).
+  if (std::any_of(best_young.begin(), best_young.begin() + k, [](bool y) { return y; })) return std::nullopt;
   Vec3 mean = Vec3::Zero();
   for (int i = 0; i < k; ++i) mean += best[size_t(i)]->cast<double>();
   mean /= k;

@@ -31,14 +31,17 @@ struct Voxel {
 
 struct VoxelMapOptions {
   double voxel_size_m = 0.5;
-  int max_points_per_voxel = 30;
-  double min_point_spacing_m = 0.08;  // a new point nearer than this to one of its voxel's is not stored
+  int max_points_per_voxel = 60;
+  double min_point_spacing_m = 0.05;  // a new point nearer than this to one of its voxel's is not stored
   double max_distance_m = 50.0;  // voxels farther than this from the sensor are dropped
   size_t max_voxels = 200'000;   // past this the voxels seen longest ago are dropped
   int plane_neighbours = 5;      // the k of the nearest-neighbour plane fit
   double max_neighbour_distance_m = 0.5;  // the k-th neighbour must be nearer than this
   double max_plane_thickness_m = 0.04;    // sqrt of the smallest eigenvalue of the neighbours' covariance
-  double min_plane_extent_m = 0.03;       // sqrt of the middle one: the neighbours must not lie on a line
+  // sqrt of the middle one: the neighbours must not lie on a line, and must spread enough for the normal to be
+  // precise (the noise over this). Not relative to the largest: that let in 5 neighbours a few cm apart in densely
+  // mapped patches, and the gym went from 0.06 to 0.24 % (docs/odometry.md).
+  double min_plane_extent_m = 0.03;
   // A voxel is matched only once it has been seen over this many scans (voxels of the first scan count at
   // once): against a person walking beside the wearer, who leaves a trail of voxels each seen briefly (the
   // demo's 30 s gym: ATE 1.2 % off, 0.16 % at 20 scans; docs/odometry.md). With one plane per voxel it had cost

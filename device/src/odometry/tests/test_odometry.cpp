@@ -79,11 +79,9 @@ TEST(Odometry, StandingStillDriftsLessThanOneCentimetreOver60s) {
   EXPECT_LT(std::acos(std::min(1.0, up_in_sensor.dot(true_up))), 0.2 * M_PI / 180.0);
 }
 
-// Known defect (issue 6): with planes fitted to the nearest map points the pillars' faces now hold the corridor's
-// length (no scan degenerate, constraint ratio 0.02-0.09), but the estimate's attitude drifts steadily, 1.9 degrees
-// over the 36 s, and the walk ends 1.01 m off (0.66 m short, 0.71 m across, 0.29 m up; 0.25 m allowed). Was 8.8 m
-// with one plane per 0.5 m voxel. Disabled, not deleted: it is the target.
-TEST(Odometry, DISABLED_StraightWalkOf50mEndsWithinHalfAPercentOfItsLength) {
+// The corridor holds its length only in the pillars' faces, and its walls' and floor's planes are seen at grazing
+// angles: a small bias in which points are kept, or a point matched past a young surface, turns into metres here.
+TEST(Odometry, StraightWalkOf50mEndsWithinHalfAPercentOfItsLength) {
   constexpr double stand = 1.0, speed = 1.4, ramp = 1.0, length = 50.0;
   // Standing for a second (the capture's start), then walking: a smooth start, then steady pace with the head's
   // bob, sway and yaw of a gait at 1.8 steps/s.
