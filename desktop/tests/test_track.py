@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from hisc4d.body.layer import BodyModel
 from hisc4d.localize.imu_pose import rest_joints
 from hisc4d.track.association import TrackParams, gap_filled_offset, track
-from hisc4d.track.background import StaticMap
+from hisc4d.track.background import SeenThrough, StaticMap
 from hisc4d.track.detector import Box, ClusterDetector
 from hisc4d.track.second_person import IcpParams, icp_translation, posed, refine_yaw
 
@@ -97,6 +97,52 @@ def test_track_follows_the_imu_through_gaps_and_past_a_distractor():
     assert err.max() < 0.1, err.max()
     assert not tr.accepted[120:160].any()
     assert np.all(np.linalg.norm(tr.box_xy[tr.accepted] - truth[tr.accepted], axis=1) < 0.2)  # never the distractor
+
+
+def cast(sensor: np.ndarray, person: bool) -> np.ndarray:
+    """A 1024-column scan over the front half (128 beams, +-22.5 degrees) of a floor (z = 0), a wall (y = 6 m) and,
+    if `person`, a person (a 0.2 m cylinder 1.8 m high at (0, 3)): the nearest hit of each beam within 40 m."""
+    az = np.radians(np.arange(30.0, 150.0, 360.0 / 1024))
+    a, e = np.meshgrid(az, np.radians(ALTITUDES))
+    d = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.stack([np.where(d[:, 2] < 0, -sensor[2] / d[:, 2], np.inf),
+                      np.where(d[:, 1] > 0, (6.0 - sensor[1]) / d[:, 1], np.inf)], 1)
+        if person:  # the ray's nearest approach to the cylinder's axis, then its entry
+            o = sensor[:2] - [0.0, 3.0]
+            dd = d[:, :2]
+            qa, qb, qc = (dd ** 2).sum(1), 2 * (o * dd).sum(1), (o ** 2).sum() - 0.2 ** 2
+            disc = qb ** 2 - 4 * qa * qc
+            tc = (-qb - np.sqrt(np.where(disc > 0, disc, np.nan))) / (2 * qa)
+            z = sensor[2] + tc * d[:, 2]
+            t = np.c_[t, np.where((disc > 0) & (tc > 0) & (z > 0) & (z < 1.8), tc, np.inf)]
+    t = t.min(1)
+    ok = t < 40.0
+    return sensor + t[ok, None] * d[ok]
+
+
+def test_map_points_seen_through_are_not_the_scene():
+    """The map was built while the second person stood at (0, 3): its returns are in it. Once it has gone, the
+    beams through that spot reach the wall behind: those map points are seen through, the floor and wall not."""
+    sensor = np.array([0.0, 0.0, 1.7])
+    pose = np.eye(4)
+    pose[:3, 3] = sensor
+    built = cast(sensor, person=True)
+    seen = SeenThrough(built, np.sort(np.radians(ALTITUDES)), 1024)
+    for shift in ([0.0, 0.0, 0.0], [0.3, 0.1, 0.0], [-0.3, 0.2, 0.0]):  # three frames, the wearer moving
+        pose[:3, 3] = sensor + shift
+        seen.add(cast(sensor + shift, person=False), pose)
+    on_person = np.linalg.norm(built[:, :2] - [0.0, 3.0], axis=1) < 0.25
+    assert on_person.sum() > 100
+    transient = seen.counts >= 2
+    assert transient[on_person].mean() > 0.95
+    assert transient[~on_person].sum() == 0
+    static = StaticMap.of_points(seen.static_points(2), 0.05)
+    back = cast(sensor, person=True)  # the person stands there again
+    moving = static.dynamic(back, sensor)
+    back_on_person = np.linalg.norm(back[:, :2] - [0.0, 3.0], axis=1) < 0.25
+    assert moving[back_on_person].mean() > 0.9 and moving[~back_on_person].mean() < 0.01
+    assert StaticMap.of_points(built, 0.05).dynamic(back, sensor)[back_on_person].mean() < 0.05  # without the test
 
 
 def box(xy) -> Box:

@@ -18,7 +18,7 @@ from hisc4d.localize.imu_pose import fit_betas_to_skeleton, place, read_resample
 from hisc4d.metrics.results import PERSONS_DIR, POINTS_FILE, PersonResult, load_person
 from hisc4d.slam.trajectory import Trajectory
 from hisc4d.track.association import Track, TrackParams, gap_filled_offset, track
-from hisc4d.track.background import StaticMap
+from hisc4d.track.background import SeenThrough, StaticMap
 from hisc4d.track.detector import ClusterDetector, Detector
 from hisc4d.track.frames import to_sensor, world_frames
 from hisc4d.track.second_person import IcpParams, icp_translation, posed, refine_yaw
@@ -33,6 +33,8 @@ class TrackConfig:
     static_voxel_m: float = 0.05   # the static map's voxels (dilated by one): returns within them are the scene
     static_tolerance_m: float = 0.1  # ... and returns this near a map point
     static_beams: float = 3.0      # ... or, far away, this many beam spacings at their range
+    seen_through_every: int = 4    # every this many frames tell which map points were seen through (0: none)
+    seen_through_frames: int = 2   # ... map points seen through in this many are not the scene
     crop_radius_m: float = 0.6     # the person's points: dynamic returns this near (horizontally) its position
     wearer_margin_m: float = 0.08  # returns this near the wearer's placed mesh (Baseline 2) are the wearer
     track: TrackParams = field(default_factory=TrackParams)
@@ -82,8 +84,17 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     s_poses, s_trans = suit_smpl(bvh, body, betas)
     w_T_suit = np.array(calib["world_T_suit"][ROLE])
     w_T_traj = world_T_trajectory(traj, np.array(calib["world_T_lidar0"]))
-    static = StaticMap.of_points(map_points @ w_T_traj[:3, :3].T + w_T_traj[:3, 3], config.static_voxel_m,
-                                 2 * np.pi / int(calib["columns"]), config.static_beams, config.static_tolerance_m)
+    scene = map_points @ w_T_traj[:3, :3].T + w_T_traj[:3, 3]
+    if config.seen_through_every > 0:  # the map holds whoever stood still while it was built
+        seen_through = SeenThrough(scene, np.sort(np.radians(calib["beam_altitudes_deg"])), int(calib["columns"]))
+        for f in tqdm(world_frames(capture, traj, w_T_traj, times[::config.seen_through_every]),
+                      total=len(times[::config.seen_through_every]), desc="track: seen through",
+                      disable=not progress):
+            seen_through.add(f.points, f.world_T_lidar)
+        scene = seen_through.static_points(config.seen_through_frames)
+    transient = len(map_points) - len(scene)
+    static = StaticMap.of_points(scene, config.static_voxel_m, 2 * np.pi / int(calib["columns"]),
+                                 config.static_beams, config.static_tolerance_m)
     world_traj = traj.transformed(w_T_traj)
     wearer_path = out_dir / PERSONS_DIR / "wearer" / "baseline2.npz"
     if not wearer_path.is_file():
@@ -160,7 +171,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     counts = np.array([len(c) for c in crops])
     sensor = [to_sensor(world_T_lidar[i], crops[i]) for i in range(n)]
     points = np.concatenate(sensor) if counts.sum() else np.zeros((0, 3))
-    report = {"frames": int(n), "frames_with_scan": int(seen.sum()),
+    report = {"frames": int(n), "frames_with_scan": int(seen.sum()), "map_points_seen_through": int(transient),
               "frames_with_candidates": int(sum(bool(b) for b in boxes)),
               "frames_tracked": int(tr.accepted.sum()), "start_frame": int(tr.start_frame),
               "start_xy_m": tr.box_xy[tr.start_frame].tolist(), "yaw_refinement_deg": float(np.degrees(yaw)),
