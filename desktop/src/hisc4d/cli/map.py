@@ -12,8 +12,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "map",
         help="SLAM with loop closure: trajectory, global map and scene mesh of a capture",
-        description="Run the LiDAR-inertial odometry (hisc-odom) over CAPTURE (a capture folder, a pcap with its "
-        ".json, or the device's LCM log), then keyframes, Scan Context loop candidates verified by ICP, pose graph "
+        description="Take the device's live odometry from a session's log (its ODOMETRY channel, where it covers "
+        "the capture without losing track or skipping over 0.5 s), else run the LiDAR-inertial odometry (hisc-odom) "
+        "over CAPTURE (a capture folder, a pcap with its .json, or the device's LCM log), then keyframes, Scan Context loop candidates verified by ICP, pose graph "
         "optimisation, the voxel map and its Poisson mesh. OUT gets traj_odom.txt, traj_slam.txt (TUM), "
         "keyframes.npz, keyframe_clouds.npz, loops.json, map.ply, scene_mesh.ply, trajectory_top.png and "
         "timing.json; a rerun reuses what OUT already holds (--force recomputes).",
@@ -23,6 +24,10 @@ def add_parser(sub) -> None:
     p.add_argument("--odom", type=Path, help="use this TUM trajectory (pose at scan end, sensor clock) instead "
                    "of running hisc-odom")
     p.add_argument("--odom-bin", type=Path, help="the hisc-odom executable (default: $HISC_ODOM, build/bin)")
+    p.add_argument("--rerun-odometry", action="store_true", help="run hisc-odom even where the device session's "
+                   "log holds a usable live odometry (its ODOMETRY channel, used by default)")
+    p.add_argument("--workers", type=int, help="processes for the keyframes and loop checks (default: the CPUs, "
+                   "at most 4; 1 = one by one in this process)")
     p.add_argument("--keyframe-distance", type=float, default=2.0, help="m between keyframes (default 2.0)")
     p.add_argument("--keyframe-angle", type=float, default=20.0, help="degrees between keyframes (default 20)")
     p.add_argument("--voxel", type=float, default=0.05, help="map voxel in m (default 0.05)")
@@ -47,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
     for name in ("keyframe_distance", "keyframe_angle", "voxel", "sc_threshold", "loop_gap"):
         if not getattr(args, name) > 0:
             raise HiscError(f"map: --{name.replace('_', '-')} must be positive")
+    if args.workers is not None and args.workers < 1:
+        raise HiscError("map: --workers must be at least 1")
     if args.output.exists() and not args.output.is_dir():
         raise HiscError(f"{args.output}: not a folder")
     base = SlamParams()
@@ -58,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         mesh=not args.no_mesh,
     )
     result = run_slam(args.capture, args.output, odom_tum=args.odom, odom_bin=args.odom_bin, params=params,
-                      force=args.force, progress=not args.no_progress)
+                      force=args.force, progress=not args.no_progress, workers=args.workers,
+                      rerun_odometry=args.rerun_odometry)
     print(f"{args.capture}: {summary(result)}")
     return 0

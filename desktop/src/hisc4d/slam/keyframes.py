@@ -32,18 +32,28 @@ class KeyframeCloud:
     views: np.ndarray   # (N, 3) float32, unit vectors from each point towards the sensor that saw it
 
 
-def select_keyframes(traj: Trajectory, distance_m: float = 1.0, angle_deg: float = 10.0) -> np.ndarray:
+def select_keyframes(traj: Trajectory, distance_m: float = 1.0, angle_deg: float = 10.0,
+                     eligible: np.ndarray | None = None) -> np.ndarray:
     """Indices of poses (of a levelled trajectory) that moved `distance_m` or turned their heading by
-    `angle_deg` since the previous keyframe. Nods and tilts of the head do not count: they change no place."""
+    `angle_deg` since the previous keyframe. Nods and tilts of the head do not count: they change no place.
+    Only `eligible` poses (all by default; the first always) become keyframes: the next eligible one stands in."""
     yaw = np.array([heading(p) for p in traj.poses])
     pos = traj.positions
     keep = [0]
     for i in range(1, len(traj)):
+        if eligible is not None and not eligible[i]:
+            continue
         j = keep[-1]
         turned = abs(np.degrees(np.angle(np.exp(1j * (yaw[i] - yaw[j])))))
         if np.linalg.norm(pos[i] - pos[j]) >= distance_m or turned >= angle_deg:
             keep.append(i)
     return np.array(keep)
+
+
+def deskew_ready(times: np.ndarray, period_s: float) -> np.ndarray:
+    """Poses whose scan the trajectory covers: the pose before it is at most 1.5 scan periods older (after scans
+    the live odometry skipped, the sweep's motion would be interpolated from a pose a gap away)."""
+    return np.r_[True, np.diff(times) <= 1.5 * period_s]
 
 
 def heading(pose: np.ndarray) -> float:

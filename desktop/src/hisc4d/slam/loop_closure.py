@@ -144,17 +144,50 @@ def verify(candidate: LoopCandidate, clouds: list[RegistrationCloud], levels: np
 
 
 def verify_all(candidates: list[LoopCandidate], clouds: list[RegistrationCloud], levels: np.ndarray,
-               p: LoopParams = LoopParams(), progress=None) -> list[Loop]:
+               p: LoopParams = LoopParams(), progress=None, pool_of=None) -> list[Loop]:
     """Verifies candidates in query order; the keyframes right after an accepted loop are skipped (their loops
-    would say the same)."""
+    would say the same). `pool_of(setup, args)` (hisc4d.slam.workers) checks them on several cores: every
+    candidate is checked there and the skipped ones' results dropped, the same loops as one by one."""
     path = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(levels[:, :3, 3], axis=0), axis=1))]
+    ordered = sorted(candidates, key=lambda c: c.query)
+    if pool_of is None or len(ordered) < 2:
+        return _in_order(ordered, lambda n, c: verify(c, clouds, levels, p, float(path[c.query] - path[c.match])),
+                         p, progress)
+    with pool_of(_loop_job, (levels, p)) as pool:
+        results = pool.map_ordered(_loop_item(c, clouds, levels, p, path) for c in ordered)
+        done: list[Loop] = []
+
+        def result_of(n: int, c: LoopCandidate) -> Loop:
+            while len(done) <= n:
+                done.append(next(results))
+            return done[n]
+
+        return _in_order(ordered, result_of, p, progress)  # checks still queued are cancelled on the way out
+
+
+def _in_order(ordered: list[LoopCandidate], result_of, p: LoopParams, progress) -> list[Loop]:
+    """The skip rule over the candidates in query order; `result_of(n, candidate)` checks one."""
     loops, next_query = [], -1
-    for c in sorted(candidates, key=lambda c: c.query):
+    for n, c in enumerate(ordered):
         if c.query >= next_query:
-            lp = verify(c, clouds, levels, p, float(path[c.query] - path[c.match]))
+            lp = result_of(n, c)
             loops.append(lp)
             if lp.accepted:
                 next_query = c.query + p.query_gap
         if progress is not None:
             progress()
     return loops
+
+
+def _loop_item(c: LoopCandidate, clouds: list[RegistrationCloud], levels: np.ndarray, p: LoopParams,
+               path: np.ndarray) -> tuple:
+    """A check's job: only the clouds it reads travel to the worker (the rest are None)."""
+    needed = {c.query, *range(max(0, c.match - p.neighbours), min(len(clouds), c.match + p.neighbours + 1))}
+    return c, [clouds[k] if k in needed else None for k in range(len(clouds))], float(path[c.query] - path[c.match])
+
+
+def _loop_job(levels: np.ndarray, p: LoopParams):
+    def job(item) -> Loop:
+        c, clouds, path_m = item
+        return verify(c, clouds, levels, p, path_m)
+    return job

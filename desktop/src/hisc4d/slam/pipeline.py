@@ -1,7 +1,8 @@
 """`hisc4d map`: odometry -> keyframes -> Scan Context loops -> pose graph -> map -> mesh, each stage cached in the
 output folder so that a rerun (or the next stage of the refiner) starts from what is there.
 
-OUT/traj_odom.txt   the front end's trajectory (TUM, sensor clock, pose at scan end)
+OUT/traj_odom.txt   the front end's trajectory (TUM, sensor clock, pose at scan end): the device's live odometry
+                    when the log holds a usable one, else hisc-odom's (timing.json's "front_end" says which)
 OUT/keyframes.npz   keyframe times, frame ids, odometry and optimised level frames, levelling, descriptors
 OUT/keyframe_clouds.npz  their deskewed clouds (level frames), the map's source
 OUT/loops.json      every verified candidate (accepted or not) with its ICP fitness and RMSE
@@ -13,6 +14,7 @@ OUT/trajectory_top.png  top view before/after loop closure;  OUT/timing.json  se
 from __future__ import annotations
 
 import json
+import resource
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -24,14 +26,18 @@ from tqdm import tqdm
 
 from hisc4d.errors import HiscError
 from hisc4d.slam import keyframes as kf
-from hisc4d.slam.loop_closure import Loop, LoopParams, registration_cloud, verify_all
+from hisc4d.slam.loop_closure import Loop, LoopParams, RegistrationCloud, registration_cloud, verify_all
 from hisc4d.slam.mapping import GlobalMap, MapParams, build_map, read_map, scene_mesh, write_map
+from hisc4d.capture.device_log import log_files
+from hisc4d.io.ouster.source import is_lcm_log
+from hisc4d.slam.device_odometry import device_front_end
 from hisc4d.slam.odometry import run_odometry
 from hisc4d.slam.plots import plot_top_view
 from hisc4d.slam.pose_graph import corrected_trajectory, odometry_edges, optimise
 from hisc4d.slam.scan_context import ScanContextParams, descriptor, loop_candidates
-from hisc4d.slam.scans import ScanReader, find_capture, read_imu
+from hisc4d.slam.scans import ScanDecoder, ScanReader, find_capture, read_imu, sensor_info
 from hisc4d.slam.trajectory import Trajectory, read_tum, write_tum
+from hisc4d.slam.workers import Pool, default_workers, worker_cpu_seconds
 
 
 @dataclass(frozen=True)
@@ -98,40 +104,93 @@ def loops_from_json(items: list[dict]) -> list[Loop]:
                  np.array(d["match_T_query"]), np.array(d["information"]), d["accepted"]) for d in items]
 
 
-def make_keyframes(capture: Path, odom: Trajectory, p: SlamParams, progress: bool) -> Keyframes:
+def make_keyframes(capture: Path, odom: Trajectory, p: SlamParams, progress: bool, workers: int = 1
+                   ) -> tuple[Keyframes, list[RegistrationCloud]]:
+    """The keyframes and their registration clouds; with `workers` > 1 each keyframe's scan is decoded and
+    processed in a worker process while this one reads the capture on."""
     files = find_capture(capture)
     reader = ScanReader(files)
     imu = read_imu(capture, files, reader.info)
     levelling, tilt = kf.gravity_levelling(odom, imu, kf.sensor_T_imu(reader.info))
     level_odom = odom.transformed(levelling)
-    chosen = kf.select_keyframes(level_odom, p.keyframes.distance_m, p.keyframes.angle_deg)
+    ready = kf.deskew_ready(level_odom.times, 1.0 / reader.info.fps)
+    chosen = kf.select_keyframes(level_odom, p.keyframes.distance_m, p.keyframes.angle_deg, ready)
     wanted = level_odom.times[chosen]
-    times, ids, levels, descs, clouds = [], [], [], [], []
-    with tqdm(total=len(wanted), desc="keyframes", unit="kf", disable=not progress or None, leave=False) as bar:
-        for scan in reader.read(wanted):
-            i = int(np.argmin(np.abs(wanted - scan.end_time)))
-            level = kf.level_frame(level_odom.at(wanted[i])[0])
-            cloud = kf.deskewed_cloud(scan, level_odom, level, p.keyframes)
-            times.append(wanted[i])
-            ids.append(scan.frame_id)
-            levels.append(level)
-            descs.append(descriptor(cloud.points.astype(np.float64), p.scan_context))
-            clouds.append(cloud)
+    items = []
+    with tqdm(total=len(wanted), desc="keyframes", unit="kf", disable=not progress or None, leave=False) as bar, \
+            Pool(workers, _keyframe_job, (reader.decoder, wanted, level_odom, p)) as pool:
+        for item in pool.map_ordered(reader.read_packets(wanted)):
+            if item is not None:
+                items.append(item)
             bar.update()
     if reader.damage:
         print(f"hisc4d: warning: {reader.damage}")
-    if len(times) < 2:
-        raise HiscError(f"{files.name}: only {len(times)} of the {len(wanted)} keyframe scans of the trajectory "
+    if len(items) < 2:
+        raise HiscError(f"{files.name}: only {len(items)} of the {len(wanted)} keyframe scans of the trajectory "
                         "were found in the capture (is the trajectory from this capture?)")
-    order = np.argsort(times)
-    return Keyframes(np.array(times)[order], np.array(ids)[order], np.stack(levels)[order],
-                     np.stack(descs)[order], levelling, tilt, [clouds[i] for i in order])
+    items.sort(key=lambda it: it[0])
+    times, ids, levels, descs, clouds, regs = zip(*items)
+    return Keyframes(np.array(times), np.array(ids), np.stack(levels), np.stack(descs), levelling, tilt,
+                     list(clouds)), list(regs)
+
+
+def _keyframe_job(decoder: ScanDecoder, wanted: np.ndarray, level_odom: Trajectory, p: SlamParams):
+    """One keyframe from its frame's packets: (time, frame id, level frame, descriptor, cloud, registration
+    cloud), or None for a frame without returns."""
+    def job(item):
+        fid, packets = item
+        scan = decoder(fid, packets)
+        if scan is None:
+            return None
+        i = int(np.argmin(np.abs(wanted - scan.end_time)))
+        level = kf.level_frame(level_odom.at(wanted[i])[0])
+        cloud = kf.deskewed_cloud(scan, level_odom, level, p.keyframes)
+        return (wanted[i], scan.frame_id, level, descriptor(cloud.points.astype(np.float64), p.scan_context),
+                cloud, registration_cloud(cloud.points, p.loops.voxel_m))
+    return job
+
+
+def _registration_job(voxel_m: float):
+    return lambda cloud: registration_cloud(cloud.points, voxel_m)
+
+
+def session_logs(capture: Path) -> list[Path]:
+    """The LCM logs of a capture (a session folder's in recording order, or the log itself)."""
+    if capture.is_dir():
+        return log_files(capture)
+    return [capture] if capture.is_file() and is_lcm_log(capture) else []
+
+
+def front_end(capture: Path, odom_path: Path, odom_tum: Path | None, odom_bin: Path | None,
+              rerun_odometry: bool) -> str:
+    """Writes OUT/traj_odom.txt: --odom's file, else the device's live odometry when the log holds a usable one
+    (hisc4d.slam.device_odometry), else hisc-odom's run. Returns which, in words."""
+    if odom_tum is not None:
+        shutil.copyfile(odom_tum, odom_path)
+        return f"the trajectory given ({odom_tum})"
+    files = find_capture(capture)
+    logs = session_logs(capture)
+    why = "--rerun-odometry" if rerun_odometry else "the capture has no LCM log"
+    if logs and not rerun_odometry:
+        front = device_front_end(logs, sensor_info(files), odom_path)
+        if front.trajectory is not None:
+            return f"device odometry: the ODOMETRY channel of the log ({front.note})"
+        why = front.note
+    run_odometry(capture, files, odom_path, odom_bin)
+    return f"hisc-odom (run here: {why})"
 
 
 def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None = None,
              odom_bin: str | Path | None = None, params: SlamParams = SlamParams(), force: bool = False,
-             progress: bool = True) -> SlamResult:
+             progress: bool = True, workers: int | None = None, rerun_odometry: bool = False) -> SlamResult:
+    """`workers`: processes for the keyframes and loop checks (default: the CPUs, at most 4; 1 = serial)."""
     capture, out = Path(capture), Path(out)
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise HiscError(f"map: {workers} workers (at least 1)")
+
+    def pool_of(setup, args):
+        return Pool(workers, setup, args)
     out.mkdir(parents=True, exist_ok=True)
     timing_path = out / "timing.json"
     timing = {} if force or not timing_path.is_file() else json.loads(timing_path.read_text())
@@ -139,33 +198,43 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     def fresh(*names: str) -> bool:
         return force or not all((out / n).is_file() for n in names)
 
-    cpu = {"t": time.process_time()}
+    def cpu_now() -> float:
+        """This process's CPU seconds, its workers' and its finished children's (hisc-odom)."""
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + worker_cpu_seconds() + children.ru_utime + children.ru_stime
+
+    cpu = {"t": cpu_now()}
 
     def timed(name: str, t0: float) -> None:
-        """Wall seconds of the stage, and CPU seconds of this process (steadier on a shared machine)."""
-        now = time.process_time()
+        """Wall seconds of the stage, and CPU seconds of this process and its workers (steadier on a shared
+        machine)."""
+        now = cpu_now()
         timing[name] = round(time.perf_counter() - t0, 3)
         timing[name + "_cpu"] = round(now - cpu["t"], 3)
         cpu["t"] = now
         timing_path.write_text(json.dumps(timing, indent=1))
 
     odom_path = out / "traj_odom.txt"
+    if odom_tum is not None and not Path(odom_tum).is_file():
+        raise HiscError(f"{odom_tum}: no such trajectory file (--odom)")
     if fresh("traj_odom.txt"):
+        for stale in ("odometry", "odometry_cpu", "front_end"):
+            timing.pop(stale, None)
         t0 = time.perf_counter()
-        cpu["t"] = time.process_time()
+        cpu["t"] = cpu_now()
         if odom_tum is not None:
-            odom = read_tum(odom_tum)
-            shutil.copyfile(odom_tum, odom_path)
-        else:
-            odom = run_odometry(capture, find_capture(capture), odom_path, odom_bin)
-            timed("odometry", t0)
+            read_tum(odom_tum)  # a bad file is named before anything is written
+        timing["front_end"] = front_end(capture, odom_path, odom_tum, odom_bin, rerun_odometry)
+        timed("odometry", t0)
         force = True  # every later stage depends on it
     odom = read_tum(odom_path)
+    timing["workers"] = workers
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
+    cpu["t"] = cpu_now()
+    reg_clouds = None
     if fresh("keyframes.npz", "keyframe_clouds.npz"):
-        keys = make_keyframes(capture, odom, params, progress)
+        keys, reg_clouds = make_keyframes(capture, odom, params, progress, workers)
         save_keyframes(out, keys)
         timed("keyframes", t0)
         force = True
@@ -173,20 +242,21 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         keys = load_keyframes(out)
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
-    reg_clouds = None
+    cpu["t"] = cpu_now()
 
     def registration_clouds():
         nonlocal reg_clouds
         if reg_clouds is None:
-            reg_clouds = [registration_cloud(c.points, params.loops.voxel_m) for c in keys.clouds]
+            with pool_of(_registration_job, (params.loops.voxel_m,)) as pool:
+                reg_clouds = list(pool.map_ordered(keys.clouds))
         return reg_clouds
 
     if fresh("loops.json"):
         candidates = loop_candidates(keys.descriptors, keys.times, params.scan_context, keys.levels[:, :3, 3])
         with tqdm(total=len(candidates), desc="loop checks", unit="pair", disable=not progress or None,
                   leave=False) as bar:
-            loops = verify_all(candidates, registration_clouds(), keys.levels, params.loops, bar.update)
+            loops = verify_all(candidates, registration_clouds(), keys.levels, params.loops, bar.update,
+                               pool_of if workers > 1 else None)
         (out / "loops.json").write_text(json.dumps(loops_to_json(loops)))
         timed("loops", t0)
         force = True
@@ -194,7 +264,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         loops = loops_from_json(json.loads((out / "loops.json").read_text()))
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
+    cpu["t"] = cpu_now()
     level_odom = odom.transformed(keys.levelling)
     if fresh("traj_slam.txt") or keys.optimised is None:
         with tqdm(total=len(keys.times) - 1, desc="keyframe edges", unit="edge", disable=not progress or None,
@@ -210,7 +280,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         slam = read_tum(out / "traj_slam.txt")
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
+    cpu["t"] = cpu_now()
     if fresh("map.ply"):
         gmap = build_map(keys.clouds, keys.optimised, params.map)
         write_map(out / "map.ply", gmap)
@@ -220,14 +290,14 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         gmap = read_map(out / "map.ply")
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
+    cpu["t"] = cpu_now()
     if params.mesh and fresh("scene_mesh.ply"):
         mesh = scene_mesh(gmap, params.map)
         o3d.io.write_triangle_mesh(str(out / "scene_mesh.ply"), mesh)
         timed("mesh", t0)
 
     t0 = time.perf_counter()
-    cpu["t"] = time.process_time()
+    cpu["t"] = cpu_now()
     plot_top_view(out / "trajectory_top.png", level_odom, slam, keys.optimised[:, :3, 3], loops,
                   capture.name, gmap.points)
     timed("plot", t0)
@@ -236,7 +306,8 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
 
 def summary(r: SlamResult) -> str:
     accepted = sum(lp.accepted for lp in r.loops)
-    return (f"{len(r.odom)} poses, {len(r.keyframes.times)} keyframes (levelled by {r.keyframes.tilt_deg:.1f} deg), "
+    return (f"front end: {r.timing.get('front_end', 'unknown (an older run)')}\n"
+            f"{len(r.odom)} poses, {len(r.keyframes.times)} keyframes (levelled by {r.keyframes.tilt_deg:.1f} deg), "
             f"{accepted} loops of {len(r.loops)} candidates, map {len(r.map.points):,} points -> {r.out}")
 
 

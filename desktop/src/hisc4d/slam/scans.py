@@ -25,6 +25,7 @@ from hisc4d.io.ouster.packet_format import PacketFormat, make_packet_format
 from hisc4d.io.ouster.packets import check_imu, check_lidar, imu_samples
 from hisc4d.io.ouster.source import StreamClassifier, is_lcm_log, open_datagrams, resolve_metadata
 from hisc4d.io.ouster.xyz import cartesian, make_xyz_lut
+from hisc4d.slam.lcm_walk import log_events, raw_packet_payload
 
 NS = 1e-9
 
@@ -134,12 +135,21 @@ def _pcap_udp(path: Path, limit: int | None = None) -> Iterator[memoryview]:
 
 def _streams(files: CaptureFiles, info: SensorInfo, fmt: PacketFormat) -> Iterator[tuple[str, bytes]]:
     """(kind, payload) of every lidar/IMU datagram of every file, in recording order; damage raises, naming the
-    file, after what came before it (the files after it are not read). Payloads of the fast pcap path are lazy
-    views: only the bytes looked at are read from the file."""
+    file, after what came before it (the files after it are not read). Payloads of LCM logs and of the fast pcap
+    path are lazy views: only the bytes looked at are read from the file."""
     classify = StreamClassifier(info, fmt)
     lidar, imu = fmt.lidar_packet_size, fmt.imu_packet_size
+    kinds = {b"OUSTER_LIDAR": "lidar", b"OUSTER_IMU": "imu"}
+    if info.lidar_profile == "OFF":
+        kinds.pop(b"OUSTER_LIDAR")
+    if info.imu_profile == "OFF":
+        kinds.pop(b"OUSTER_IMU")
     for path in files.lidar:
-        fast = None if files.is_log else _whole_pcap_payloads(path)
+        if files.is_log:
+            for channel, data in log_events(path, frozenset(kinds)):
+                yield kinds[channel], raw_packet_payload(data, path)
+            continue
+        fast = _whole_pcap_payloads(path)
         if fast is not None:
             for p in fast:
                 n = len(p)
@@ -157,6 +167,33 @@ def _streams(files: CaptureFiles, info: SensorInfo, fmt: PacketFormat) -> Iterat
             raise HiscError(damage())
 
 
+class ScanDecoder:
+    """A frame's packets -> Scan (picklable: worker processes decode too)."""
+
+    def __init__(self, info: SensorInfo):
+        self.info = info
+        self.fmt = make_packet_format(info)
+        self.lut = make_xyz_lut(info)
+
+    def __getstate__(self):
+        return self.info
+
+    def __setstate__(self, info):
+        self.__init__(info)
+
+    def __call__(self, fid: int, packets: list[bytes]) -> Scan | None:
+        if not packets:
+            return None
+        fmt, info = self.fmt, self.info
+        slots = {fmt.first_measurement_id(p) // fmt.columns_per_packet for p in packets}
+        frame = decode_frame(fmt, info, fid, packets, complete=window_slots(info) <= slots)
+        valid = (frame.status & 1) != 0
+        if not valid.any():
+            return None
+        times = np.where(valid, frame.timestamp.astype(np.float64) * NS, np.nan)
+        return Scan(fid, float(np.nanmax(times)), times, cartesian(frame.range, self.lut), frame.complete)
+
+
 class ScanReader:
     """Reads the chosen frames of a capture in one pass over its files."""
 
@@ -164,13 +201,21 @@ class ScanReader:
         self.files = files
         self.info = info or sensor_info(files)
         self.fmt = make_packet_format(self.info)
-        self.lut = make_xyz_lut(self.info)
+        self.decoder = ScanDecoder(self.info)
         self.damage: str | None = None
 
     def read(self, end_times: np.ndarray | None = None, tolerance_s: float | None = None) -> Iterator[Scan]:
         """Frames whose scan-end time lies within `tolerance_s` (default a quarter frame) of one of
         `end_times` (s); every frame when None. A frame whose packets straddle two files is read whole. Damage to
         a file ends the frames after everything before it, and `self.damage` says what happened."""
+        for fid, packets in self.read_packets(end_times, tolerance_s):
+            scan = self.decoder(fid, packets)
+            if scan is not None:
+                yield scan
+
+    def read_packets(self, end_times: np.ndarray | None = None, tolerance_s: float | None = None
+                     ) -> Iterator[tuple[int, list[bytes]]]:
+        """As `read`, the chosen frames' ids and checked lidar packets, not yet decoded."""
         info, fmt = self.info, self.fmt
         period = 1.0 / info.fps
         tol = 0.25 * period if tolerance_s is None else tolerance_s
@@ -202,9 +247,7 @@ class ScanReader:
                         order.append(fid)
                     while len(order) > 2:  # a frame is done when two newer ones have begun
                         done = order.pop(0)
-                        scan = self._scan(done, open_frames.pop(done))
-                        if scan is not None:
-                            yield scan
+                        yield done, open_frames.pop(done)
                 if keep and fid in open_frames:
                     p = bytes(p)
                     if check_lidar(p, fmt, info) is None:
@@ -212,21 +255,7 @@ class ScanReader:
         except HiscError as exc:
             self.damage = str(exc)
         for fid in order:
-            scan = self._scan(fid, open_frames.pop(fid))
-            if scan is not None:
-                yield scan
-
-    def _scan(self, fid: int, packets: list[bytes]) -> Scan | None:
-        if not packets:
-            return None
-        fmt, info = self.fmt, self.info
-        slots = {fmt.first_measurement_id(p) // fmt.columns_per_packet for p in packets}
-        frame = decode_frame(fmt, info, fid, packets, complete=window_slots(info) <= slots)
-        valid = (frame.status & 1) != 0
-        if not valid.any():
-            return None
-        times = np.where(valid, frame.timestamp.astype(np.float64) * NS, np.nan)
-        return Scan(fid, float(np.nanmax(times)), times, cartesian(frame.range, self.lut), frame.complete)
+            yield fid, open_frames.pop(fid)
 
 
 @dataclass
