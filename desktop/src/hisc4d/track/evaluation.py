@@ -18,7 +18,8 @@ from hisc4d.localize.imu_pose import rest_joints
 from hisc4d.metrics.evaluate import _Sim
 from hisc4d.metrics.results import person_results
 
-ON_PERSON_M = 0.6  # an accepted box centre this near a true pelvis (horizontally) is on that person
+ON_PERSON_M = 0.6  # an accepted box centre this near a true pelvis (horizontally), and nearer it than the other's,
+                   # is on that person
 
 
 def true_pelvis(truth: _Sim, out: Path, role: str, times: np.ndarray) -> np.ndarray:
@@ -41,11 +42,12 @@ def tracking_errors(out: Path, capture: Path) -> dict:
     times = np.load(out / "second_at_lidar.npz")["lidar_time_s"]
     second, wearer = (true_pelvis(truth, out, r, times) for r in ("second", "wearer"))
     acc = tr["accepted"].astype(bool)
-    on = lambda p: int((np.linalg.norm(tr["box_xy"][acc] - p[acc, :2], axis=1) < ON_PERSON_M).sum())  # noqa: E731
+    d_second, d_wearer = (np.linalg.norm(tr["box_xy"][acc] - p[acc, :2], axis=1) for p in (second, wearer))
     tf = truth.gt["frame_column_times_s"][:, -1] + truth.t0
     frame = np.abs(tf[None, :] - times[:, None]).argmin(1)
-    report = {"frames": int(len(times)), "accepted": int(acc.sum()), "accepted_on_second": on(second),
-              "accepted_on_wearer": on(wearer),
+    report = {"frames": int(len(times)), "accepted": int(acc.sum()),
+              "accepted_on_second": int(((d_second < ON_PERSON_M) & (d_second <= d_wearer)).sum()),
+              "accepted_on_wearer": int(((d_wearer < ON_PERSON_M) & (d_wearer < d_second)).sum()),
               "second_visible_frames": int((truth.gt["second_visible_counts"][frame] >= 30).sum()),
               "tracked_xy": _stats(np.linalg.norm(tr["position_xy"] - second[:, :2], axis=1)),
               "_series": {"t": times - times[0], "second": second, "wearer": wearer, "accepted": acc,
