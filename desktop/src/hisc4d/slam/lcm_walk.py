@@ -23,6 +23,7 @@ HEADER = struct.Struct(">IqqII")
 # raw_packet_t: fingerprint (8), host_mono_ns, host_real_ns, seq (8 each), port (4), source (i32 length with its
 # NUL, bytes), nbytes (i32), data
 RAW_SOURCE_LENGTH_AT = 36
+RELEASE_BYTES = 64 << 20
 
 
 def log_events(path: Path, channels: frozenset[bytes] | set[bytes]) -> Iterator[tuple[bytes, memoryview]]:
@@ -36,7 +37,10 @@ def log_events(path: Path, channels: frozenset[bytes] | set[bytes]) -> Iterator[
         # Left open on purpose: the views handed out keep the map alive, and it goes with the last of them.
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
     view, off, events, unpack = memoryview(mm), 0, 0, HEADER.unpack_from
+    released = 0
     while off < size:
+        if off - released >= RELEASE_BYTES:
+            released = release(mm, released, off)
         if off + HEADER.size > size:
             break
         sync, _, _, clen, dlen = unpack(mm, off)
@@ -52,6 +56,16 @@ def log_events(path: Path, channels: frozenset[bytes] | set[bytes]) -> Iterator[
     if off < size:
         raise HiscError(f"{path}: truncated or damaged after event {events} (byte {off} of {size}); the events "
                         "before it were read")
+
+
+def release(mm: mmap.mmap, start: int, end: int) -> int:
+    """Drops the pages of [start, end) from this process's mapping (they stay in the page cache, and a view into
+    them reads them again): a walk over a 20 GB log would otherwise count all of it as resident memory.
+    Returns the new start (page-aligned)."""
+    end -= end % mmap.PAGESIZE
+    if end > start:
+        mm.madvise(mmap.MADV_DONTNEED, start, end - start)
+    return max(start, end)
 
 
 def raw_packet_payload(data: memoryview, path: Path) -> memoryview:

@@ -204,6 +204,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
         return time.process_time() + worker_cpu_seconds() + children.ru_utime + children.ru_stime
 
     cpu = {"t": cpu_now()}
+    worker_cpu_start = worker_cpu_seconds()
 
     def timed(name: str, t0: float) -> None:
         """Wall seconds of the stage, and CPU seconds of this process and its workers (steadier on a shared
@@ -301,6 +302,8 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     plot_top_view(out / "trajectory_top.png", level_odom, slam, keys.optimised[:, :3, 3], loops,
                   capture.name, gmap.points)
     timed("plot", t0)
+    timing["worker_cpu"] = round(worker_cpu_seconds() - worker_cpu_start, 3)  # in the stages' _cpu already
+    timing_path.write_text(json.dumps(timing, indent=1))
     return SlamResult(out, odom, slam, keys, loops, gmap, timing)
 
 

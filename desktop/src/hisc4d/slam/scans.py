@@ -25,7 +25,7 @@ from hisc4d.io.ouster.packet_format import PacketFormat, make_packet_format
 from hisc4d.io.ouster.packets import check_imu, check_lidar, imu_samples
 from hisc4d.io.ouster.source import StreamClassifier, is_lcm_log, open_datagrams, resolve_metadata
 from hisc4d.io.ouster.xyz import cartesian, make_xyz_lut
-from hisc4d.slam.lcm_walk import log_events, raw_packet_payload
+from hisc4d.slam.lcm_walk import RELEASE_BYTES, log_events, raw_packet_payload, release
 
 NS = 1e-9
 
@@ -111,7 +111,10 @@ def _pcap_udp(path: Path, limit: int | None = None) -> Iterator[memoryview]:
     if limit is None:
         mm.madvise(mmap.MADV_RANDOM)  # no read-ahead: the payloads of frames not asked for are never read
     view, size, off, unpack, records = memoryview(mm), len(mm), 24, struct.unpack_from, 0
+    released = 0
     while off + 16 <= size and (limit is None or records < limit):
+        if off - released >= RELEASE_BYTES:
+            released = release(mm, released, off)
         records += 1
         caplen = unpack("<I", mm, off + 8)[0]
         rec = off + 16
