@@ -37,7 +37,7 @@ from hisc4d.slam.pose_graph import corrected_trajectory, odometry_edges, optimis
 from hisc4d.slam.scan_context import ScanContextParams, descriptor, loop_candidates
 from hisc4d.slam.scans import ScanDecoder, ScanReader, find_capture, read_imu, sensor_info
 from hisc4d.slam.trajectory import Trajectory, read_tum, write_tum
-from hisc4d.slam.workers import Pool, default_workers, worker_cpu_seconds
+from hisc4d.slam.workers import Pool, default_workers, start_server, worker_cpu_seconds
 
 
 @dataclass(frozen=True)
@@ -188,6 +188,9 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise HiscError(f"map: {workers} workers (at least 1)")
+
+    if workers > 1:
+        start_server()
 
     def pool_of(setup, args):
         return Pool(workers, setup, args)

@@ -32,6 +32,12 @@ def default_workers() -> int:
     return max(1, min(n, MAX_WORKERS))
 
 
+def start_server() -> None:
+    """Starts the fork server now, without waiting: its imports (Open3D alone takes 2-3 s) then overlap with
+    what this process does before the first pool."""
+    _context()
+
+
 def _context():
     """The fork server, started once per process with one OpenMP thread in its environment (and so its forks')."""
     ctx = multiprocessing.get_context("forkserver")
