@@ -162,3 +162,22 @@ def test_static_files_stay_inside_their_folder(daemon):
             assert e.code in (400, 403, 404), path
     with urllib.request.urlopen(f"http://127.0.0.1:{daemon.http_port}/app.js", timeout=5) as r:
         assert r.read() == (WEB / "app.js").read_bytes()
+
+
+def test_requests_are_bounded_in_size(daemon):
+    """A request body over the rig file's max_request_bytes is refused before any handler runs: a start with the
+    right token but a 100 kB body does not start recording; a long URL is refused too."""
+    import urllib.request
+
+    wait_until(lambda: http_up(daemon), 20, "the daemon's HTTP API")
+    limit = json.loads(daemon.rig.read_text())["capture"]["http"].get("max_request_bytes", 65536)
+    req = urllib.request.Request(f"http://127.0.0.1:{daemon.http_port}/api/start", method="POST",
+                                 data=b"x" * (limit + 35_000), headers={"X-Hisc-Token": TOKEN})
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(req, timeout=5)
+    assert refused.value.code == 413
+    assert not daemon.status()["recording"]
+    with pytest.raises(urllib.error.HTTPError) as long_url:
+        urllib.request.urlopen(f"http://127.0.0.1:{daemon.http_port}/api/status?{'a' * 20_000}", timeout=5)
+    assert long_url.value.code in (400, 414)
+    assert daemon.http("GET", "/api/status")[0] == 200  # and the server still answers
