@@ -25,6 +25,7 @@ from hisc4d.io.ouster.source import lcm_metadata
 from hisc4d.msgs import odometry_pose_t, raw_packet_t
 from hisc4d.slam.device_odometry import LoggedOdometry, check_usable
 from hisc4d.slam.odometry import odometry_executable
+from hisc4d.slam.scan_context import ScanContextParams, loop_candidates
 from hisc4d.slam.trajectory import read_tum
 
 SECONDS = 12.0
@@ -222,6 +223,9 @@ def test_two_workers_give_the_serial_keyframes_and_loops(sim_gym20, tmp_path):
     ca, cb = (np.load(runs[w] / "keyframe_clouds.npz") for w in ("1", "2"))
     for key in ("sizes", "points", "views"):
         assert np.array_equal(ca[key], cb[key]), key
+    candidates = loop_candidates(a["descriptors"], a["times"], ScanContextParams(threshold=0.3, exclude_recent_s=4),
+                                 a["levels"][:, :3, 3])
+    assert len(candidates) >= 4  # enough for the pool (fewer are checked one by one)
     la, lb = (json.loads((runs[w] / "loops.json").read_text()) for w in ("1", "2"))
     assert len(la) >= 2 and len(la) == len(lb)
     for x, y in zip(la, lb):

@@ -150,7 +150,7 @@ def verify_all(candidates: list[LoopCandidate], clouds: list[RegistrationCloud],
     candidate is checked there and the skipped ones' results dropped, the same loops as one by one."""
     path = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(levels[:, :3, 3], axis=0), axis=1))]
     ordered = sorted(candidates, key=lambda c: c.query)
-    if pool_of is None or len(ordered) < 2:
+    if pool_of is None or len(ordered) < 4:  # a pool of workers costs about as much as 3 checks
         return _in_order(ordered, lambda n, c: verify(c, clouds, levels, p, float(path[c.query] - path[c.match])),
                          p, progress)
     with pool_of(_loop_job, (levels, p)) as pool:
