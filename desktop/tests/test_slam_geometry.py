@@ -123,3 +123,49 @@ def test_voxel_mean_and_a_map_without_one_off_points():
     moved = build_map(clouds, np.stack([pose(xyz=(0, 0, 0)), pose(xyz=(5, 0, 0)), pose(xyz=(10, 0, 0))]))
     assert len(moved.points) == 0  # nothing seen twice
     assert invert(pose(0.3, 0.2, (1, 2, 3))) @ pose(0.3, 0.2, (1, 2, 3)) == pytest.approx(np.eye(4))
+
+
+def _chain(n: int, step_m: float, drift_y_per_m: float = 0.0) -> np.ndarray:
+    """world_T_level of keyframes `step_m` apart along x and back (an out-and-back walk), drifting sideways."""
+    poses = np.repeat(np.eye(4)[None], n, axis=0)
+    half = n // 2
+    for k in range(n):
+        x = step_m * (k if k <= half else n - 1 - k)
+        poses[k, 0, 3] = x + (0.0 if k <= half else 0.05)  # the way back 5 cm beside the way out
+        poses[k, 1, 3] = drift_y_per_m * step_m * k
+    return poses
+
+
+def _graph(levels: np.ndarray, loop_T: np.ndarray):
+    from hisc4d.slam.loop_closure import Loop
+    from hisc4d.slam.pose_graph import OdometryEdge
+
+    info = np.diag([1e4, 1e4, 1e4, 1e3, 1e3, 1e3])  # as ICP's between two keyframe clouds, both kinds of edge
+    edges = [OdometryEdge(k, k - 1, invert(levels[k - 1]) @ levels[k], info, False) for k in range(1, len(levels))]
+    return edges, [Loop(len(levels) - 1, 0, 0.1, 0.8, 0.08, loop_T, info, True)]
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (issue 7): loop and odometry edges carry the same kind of ICP "
+                   "information, not the front end's drift; the demo's gym went from ATE 40 to 114 mm by its loops")
+def test_a_loop_that_disagrees_with_a_good_odometry_does_not_bend_it():
+    """A walk out and back with odometry right to the centimetre, and a loop whose ICP put the end 0.4 m
+    beside where it was (a person in the keyframe's cloud, a hall's weak direction): the graph should keep the
+    odometry. Open3D's line process does not tell this loop from a right one: a lower loop preference (0.1) prunes
+    the loop of the next test (0.8 m of drift) and still takes this one."""
+    from hisc4d.slam.pose_graph import optimise
+
+    levels = _chain(21, 2.0)
+    wrong = invert(levels[0]) @ levels[-1]
+    wrong[1, 3] += 0.4
+    edges, loops = _graph(levels, wrong)
+    moved = np.linalg.norm(optimise(levels, edges, loops)[:, :3, 3] - levels[:, :3, 3], axis=1)
+    assert moved.max() < 0.05
+
+
+def test_a_loop_takes_out_the_drift_of_an_odometry_that_drifted():
+    from hisc4d.slam.pose_graph import optimise
+
+    truth, levels = _chain(21, 2.0), _chain(21, 2.0, drift_y_per_m=0.02)  # 0.8 m sideways at the end
+    edges, loops = _graph(levels, invert(truth[0]) @ truth[-1])
+    end = optimise(levels, edges, loops)[-1, :3, 3]
+    assert np.linalg.norm(end - truth[-1, :3, 3]) < 0.2 * np.linalg.norm(levels[-1, :3, 3] - truth[-1, :3, 3])
