@@ -211,8 +211,9 @@ def test_two_workers_give_the_serial_keyframes_and_loops(sim_gym20, tmp_path):
     runs = {}
     for workers in ("1", "2"):
         out = tmp_path / f"w{workers}"
-        extra = ["--odom", str(odom)] if odom.is_file() else []
-        timing = _map(sim_gym20, out, "--workers", workers, "--loop-gap", "4", "--sc-threshold", "0.3", *extra)
+        extra = ["--odom", str(odom)] if odom.is_file() else []  # the second run's front end: the first's poses
+        timing = _map(sim_gym20, out, "--workers", workers, "--loop-gap", "4", "--sc-threshold", "0.3",
+                      "--odom-drift", "0.5", "0.02", *extra)
         assert timing["workers"] == int(workers)
         if not odom.is_file():
             odom.write_bytes((out / "traj_odom.txt").read_bytes())

@@ -16,8 +16,8 @@ def add_parser(sub) -> None:
         "the capture without losing track or skipping over 0.5 s), else run the LiDAR-inertial odometry (hisc-odom) "
         "over CAPTURE (a capture folder, a pcap with its .json, or the device's LCM log), then keyframes, Scan Context loop candidates verified by ICP, pose graph "
         "optimisation, the voxel map and its Poisson mesh. OUT gets traj_odom.txt, traj_slam.txt (TUM), "
-        "keyframes.npz, keyframe_clouds.npz, loops.json, map.ply, scene_mesh.ply, trajectory_top.png and "
-        "timing.json; a rerun reuses what OUT already holds (--force recomputes).",
+        "keyframes.npz, keyframe_clouds.npz, loops.json, pose_graph.json, map.ply, scene_mesh.ply, "
+        "trajectory_top.png and timing.json; a rerun reuses what OUT already holds (--force recomputes).",
     )
     p.add_argument("capture", type=Path, help="capture folder, pcap or LCM log")
     p.add_argument("-o", "--output", type=Path, required=True, help="the folder to write (cache of every stage)")
@@ -34,6 +34,10 @@ def add_parser(sub) -> None:
     p.add_argument("--sc-threshold", type=float, default=0.2, help="Scan Context distance to accept (default 0.2)")
     p.add_argument("--loop-gap", type=float, default=20.0, help="s: a loop joins places visited at least this "
                    "long apart (default 20)")
+    p.add_argument("--odom-drift", type=float, nargs=2, metavar=("PCT", "DEG_PER_M"),
+                   help="the front end's drift, one sigma: %% of the distance travelled and degrees of rotation a "
+                   "metre; weighs the odometry against the loops and gates loops that disagree with it (default: "
+                   "0.5 0.02 for hisc-odom and the device's odometry, 3 0.5 for a trajectory given by --odom)")
     p.add_argument("--no-mesh", action="store_true", help="skip the scene mesh")
     p.add_argument("--force", action="store_true", help="recompute every stage")
     p.add_argument("--no-progress", action="store_true")
@@ -43,6 +47,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from hisc4d.slam.consistency import FrontEndDrift
     from hisc4d.slam.pipeline import SlamParams, run_slam, summary
 
     if not args.capture.exists():
@@ -52,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     for name in ("keyframe_distance", "keyframe_angle", "voxel", "sc_threshold", "loop_gap"):
         if not getattr(args, name) > 0:
             raise HiscError(f"map: --{name.replace('_', '-')} must be positive")
+    if args.odom_drift is not None and not (args.odom_drift[0] > 0 and args.odom_drift[1] > 0):
+        raise HiscError("map: --odom-drift takes two positive numbers (PCT DEG_PER_M)")
     if args.workers is not None and args.workers < 1:
         raise HiscError("map: --workers must be at least 1")
     if args.output.exists() and not args.output.is_dir():
@@ -63,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         loops=base.loops,
         map=replace(base.map, voxel_m=args.voxel),
         mesh=not args.no_mesh,
+        drift=None if args.odom_drift is None else FrontEndDrift(translation_pct=args.odom_drift[0],
+                                                                 rotation_deg_per_m=args.odom_drift[1]),
     )
     result = run_slam(args.capture, args.output, odom_tum=args.odom, odom_bin=args.odom_bin, params=params,
                       force=args.force, progress=not args.no_progress, workers=args.workers,

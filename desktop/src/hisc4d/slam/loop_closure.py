@@ -34,6 +34,11 @@ class LoopParams:
     offset_per_m: float = 0.05
     max_yaw_offset_deg: float = 15.0
     yaw_offset_per_m_deg: float = 0.2
+    # an accepted loop is refined on finer clouds: on 25 cm voxels ICP can stop in a hall half a metre off
+    fine_voxel_m: float = 0.1
+    fine_stages_m: tuple = (0.2, 0.1)
+    fine_iterations: int = 20
+    fine_min_fitness: float = 0.5  # below it the coarse result stands
 
 
 @dataclass
@@ -45,7 +50,9 @@ class Loop:
     rmse_m: float
     match_T_query: np.ndarray  # level frame of the match <- level frame of the query
     information: np.ndarray    # 6x6
-    accepted: bool
+    accepted: bool             # by ICP
+    in_graph: bool | None = None        # kept by the pose graph's consistency test (None: not yet tested)
+    odometry_chi2: float | None = None  # its squared Mahalanobis distance to the odometry
 
 
 @dataclass
@@ -141,6 +148,39 @@ def verify(candidate: LoopCandidate, clouds: list[RegistrationCloud], levels: np
     info = information_matrix(target, np.asarray(result.correspondence_set))
     return Loop(candidate.query, candidate.match, candidate.distance, float(result.fitness),
                 float(result.inlier_rmse), T, info, bool(ok))
+
+
+def refine_loops(loops: list[Loop], points_of, levels: np.ndarray, p: LoopParams = LoopParams()) -> list[Loop]:
+    """Each accepted loop's ICP again on `fine_voxel_m` clouds (made here from `points_of(k)`, keyframe k's level
+    frame points, only for the keyframes the accepted loops read), from its coarse result; its pose, residual and
+    information become the fine stage's when enough points still match."""
+    fine: dict[int, RegistrationCloud] = {}
+
+    def cloud(k: int) -> RegistrationCloud:
+        if k not in fine:
+            fine[k] = registration_cloud(points_of(k), p.fine_voxel_m)
+        return fine[k]
+
+    out = []
+    for lp in loops:
+        if not lp.accepted:
+            out.append(lp)
+            continue
+        lo, hi = max(0, lp.match - p.neighbours), min(len(levels), lp.match + p.neighbours + 1)
+        clouds = {k: cloud(k) for k in (lp.query, *range(lo, hi))}
+        target = stacked_target([clouds.get(k) for k in range(len(levels))], levels, lp.match, p.neighbours)
+        T, result = lp.match_T_query, None
+        for dist in p.fine_stages_m:
+            result = reg.registration_icp(to_o3d(clouds[lp.query]), target, dist, T,
+                                          reg.TransformationEstimationPointToPlane(),
+                                          reg.ICPConvergenceCriteria(max_iteration=p.fine_iterations))
+            T = np.asarray(result.transformation)
+        if result.fitness < p.fine_min_fitness:
+            out.append(lp)
+            continue
+        out.append(Loop(lp.query, lp.match, lp.sc_distance, float(result.fitness), float(result.inlier_rmse), T,
+                        information_matrix(target, np.asarray(result.correspondence_set)), True))
+    return out
 
 
 def verify_all(candidates: list[LoopCandidate], clouds: list[RegistrationCloud], levels: np.ndarray,

@@ -5,7 +5,9 @@ OUT/traj_odom.txt   the front end's trajectory (TUM, sensor clock, pose at scan 
                     when the log holds a usable one, else hisc-odom's (timing.json's "front_end" says which)
 OUT/keyframes.npz   keyframe times, frame ids, odometry and optimised level frames, levelling, descriptors
 OUT/keyframe_clouds.npz  their deskewed clouds (level frames), the map's source
-OUT/loops.json      every verified candidate (accepted or not) with its ICP fitness and RMSE
+OUT/loops.json      every verified candidate (accepted or not) with its ICP fitness and RMSE, and whether the
+                    pose graph's consistency test kept it
+OUT/pose_graph.json the drift model and gate the pose graph used
 OUT/traj_slam.txt   the trajectory after loop closure (TUM, gravity-levelled world)
 OUT/map.ply         the global map with normals;  OUT/scene_mesh.ply  its Poisson surface
 OUT/trajectory_top.png  top view before/after loop closure;  OUT/timing.json  seconds per stage
@@ -26,13 +28,15 @@ from tqdm import tqdm
 
 from hisc4d.errors import HiscError
 from hisc4d.slam import keyframes as kf
-from hisc4d.slam.loop_closure import Loop, LoopParams, RegistrationCloud, registration_cloud, verify_all
+from hisc4d.slam.loop_closure import (Loop, LoopParams, RegistrationCloud, refine_loops, registration_cloud,
+                                      verify_all)
 from hisc4d.slam.mapping import GlobalMap, MapParams, build_map, read_map, scene_mesh, write_map
 from hisc4d.capture.device_log import log_files
 from hisc4d.io.ouster.source import is_lcm_log
 from hisc4d.slam.device_odometry import device_front_end
 from hisc4d.slam.odometry import run_odometry
 from hisc4d.slam.plots import plot_top_view
+from hisc4d.slam.consistency import HISC_ODOM_DRIFT, UNKNOWN_DRIFT, FrontEndDrift, GateParams
 from hisc4d.slam.pose_graph import corrected_trajectory, odometry_edges, optimise
 from hisc4d.slam.scan_context import ScanContextParams, descriptor, loop_candidates
 from hisc4d.slam.scans import ScanDecoder, ScanReader, find_capture, read_imu, sensor_info
@@ -48,6 +52,8 @@ class SlamParams:
     map: MapParams = field(default_factory=MapParams)
     mesh: bool = True
     refine_edges: bool = False  # ICP-refined keyframe edges: off, they made the trajectory worse in a test
+    drift: FrontEndDrift | None = None  # the front end's; None: hisc-odom's, or UNKNOWN_DRIFT for --odom's file
+    gate: GateParams = field(default_factory=GateParams)
 
 
 @dataclass
@@ -96,12 +102,21 @@ def load_keyframes(out: Path) -> Keyframes:
 def loops_to_json(loops: list[Loop]) -> list[dict]:
     return [{"query": lp.query, "match": lp.match, "scan_context_distance": lp.sc_distance,
              "fitness": lp.fitness, "rmse_m": lp.rmse_m, "accepted": lp.accepted,
-             "match_T_query": lp.match_T_query.tolist(), "information": lp.information.tolist()} for lp in loops]
+             "match_T_query": lp.match_T_query.tolist(), "information": lp.information.tolist(),
+             "in_graph": lp.in_graph, "odometry_chi2": lp.odometry_chi2} for lp in loops]
 
 
 def loops_from_json(items: list[dict]) -> list[Loop]:
     return [Loop(d["query"], d["match"], d["scan_context_distance"], d["fitness"], d["rmse_m"],
-                 np.array(d["match_T_query"]), np.array(d["information"]), d["accepted"]) for d in items]
+                 np.array(d["match_T_query"]), np.array(d["information"]), d["accepted"], d.get("in_graph"),
+                 d.get("odometry_chi2")) for d in items]
+
+
+def front_end_drift(p: SlamParams, front_end: str) -> FrontEndDrift:
+    """The drift model of the pose graph's odometry edges: the one asked for, else by which front end ran."""
+    if p.drift is not None:
+        return p.drift
+    return UNKNOWN_DRIFT if front_end.startswith("the trajectory given") else HISC_ODOM_DRIFT
 
 
 def make_keyframes(capture: Path, odom: Trajectory, p: SlamParams, progress: bool, workers: int = 1
@@ -261,6 +276,7 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
                   leave=False) as bar:
             loops = verify_all(candidates, registration_clouds(), keys.levels, params.loops, bar.update,
                                pool_of if workers > 1 else None)
+        loops = refine_loops(loops, lambda k: keys.clouds[k].points, keys.levels, params.loops)
         (out / "loops.json").write_text(json.dumps(loops_to_json(loops)))
         timed("loops", t0)
         force = True
@@ -270,11 +286,21 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     t0 = time.perf_counter()
     cpu["t"] = cpu_now()
     level_odom = odom.transformed(keys.levelling)
-    if fresh("traj_slam.txt") or keys.optimised is None:
-        with tqdm(total=len(keys.times) - 1, desc="keyframe edges", unit="edge", disable=not progress or None,
-                  leave=False) as bar:
-            edges = odometry_edges(registration_clouds(), keys.levels, params.refine_edges, progress=bar.update)
-        keys.optimised = optimise(keys.levels, edges, loops)
+    graph_path = out / "pose_graph.json"
+    graph_setup = {"drift": asdict(front_end_drift(params, timing.get("front_end", ""))),
+                   "gate": asdict(params.gate), "refine_edges": params.refine_edges}
+    same_setup = graph_path.is_file() and json.loads(graph_path.read_text()) == graph_setup
+    if fresh("traj_slam.txt") or keys.optimised is None or not same_setup:
+        with tqdm(total=len(keys.times) - 1, desc="keyframe edges", unit="edge",
+                  disable=not progress or not params.refine_edges or None, leave=False) as bar:
+            edges = odometry_edges(keys.levels, registration_clouds() if params.refine_edges else None,
+                                   progress=bar.update)
+        graph = optimise(keys.levels, edges, loops, FrontEndDrift(**graph_setup["drift"]), params.gate)
+        keys.optimised = graph.poses
+        for lp, kept, d2 in zip(loops, graph.in_graph, graph.odometry_chi2):
+            lp.in_graph, lp.odometry_chi2 = kept, None if np.isnan(d2) else round(d2, 3)
+        (out / "loops.json").write_text(json.dumps(loops_to_json(loops)))
+        graph_path.write_text(json.dumps(graph_setup, indent=1))
         slam = corrected_trajectory(level_odom, keys.times, keys.levels, keys.optimised)
         write_tum(out / "traj_slam.txt", slam, "hisc4d map: after loop closure, gravity-levelled world")
         save_keyframes(out, keys)
@@ -312,9 +338,11 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
 
 def summary(r: SlamResult) -> str:
     accepted = sum(lp.accepted for lp in r.loops)
+    kept = sum(bool(lp.in_graph) for lp in r.loops)
     return (f"front end: {r.timing.get('front_end', 'unknown (an older run)')}\n"
             f"{len(r.odom)} poses, {len(r.keyframes.times)} keyframes (levelled by {r.keyframes.tilt_deg:.1f} deg), "
-            f"{accepted} loops of {len(r.loops)} candidates, map {len(r.map.points):,} points -> {r.out}")
+            f"{kept} loops in the pose graph ({accepted} verified by ICP) of {len(r.loops)} candidates, "
+            f"map {len(r.map.points):,} points -> {r.out}")
 
 
 def params_dict(p: SlamParams) -> dict:

@@ -28,19 +28,22 @@ def plot_top_view(path: str | Path, odom: Trajectory, slam: Trajectory, key_posi
                   vmax=np.log1p(h).max() * 1.5, interpolation="nearest")
     ax.plot(odom.positions[:, 0], odom.positions[:, 1], color="tab:red", lw=1.0, label="odometry (before)")
     ax.plot(slam.positions[:, 0], slam.positions[:, 1], color="tab:blue", lw=1.2, label="after loop closure")
-    for k, lp in enumerate(loops):
+    styles = {"loop edge": dict(color="tab:green", lw=1.0),
+              "verified, inconsistent (left out)": dict(color="tab:orange", lw=1.0, ls="--"),
+              "rejected candidate": dict(color="0.5", lw=0.6, ls=":")}
+    for lp in loops:
+        kind = ("loop edge" if lp.in_graph or (lp.in_graph is None and lp.accepted) else
+                "verified, inconsistent (left out)" if lp.accepted else "rejected candidate")
         a, b = key_positions[lp.query], key_positions[lp.match]
-        style = dict(color="tab:green", lw=1.0) if lp.accepted else dict(color="0.5", lw=0.6, ls=":")
-        ax.plot([a[0], b[0]], [a[1], b[1]], **style,
-                label=("loop edge" if lp.accepted else "rejected candidate") if k == 0 or
-                lp.accepted != loops[k - 1].accepted else None)
+        ax.plot([a[0], b[0]], [a[1], b[1]], **styles[kind], label=kind)
     ax.plot(*slam.positions[0, :2], "ko", ms=5, label="start")
     ax.plot(*slam.positions[-1, :2], "ks", ms=5, mfc="none", label="end")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    accepted = sum(lp.accepted for lp in loops)
-    ax.set_title(f"{title}: {accepted} loop edges of {len(loops)} candidates")
+    kept = sum(bool(lp.in_graph) for lp in loops)
+    ax.set_title(f"{title}: {kept} loop edges ({sum(lp.accepted for lp in loops)} verified) of {len(loops)} "
+                 "candidates")
     handles, labels = ax.get_legend_handles_labels()
     seen = {}
     for h, lab in zip(handles, labels):

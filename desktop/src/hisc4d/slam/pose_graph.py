@@ -1,7 +1,6 @@
-"""Pose graph of the keyframes' level frames: odometry edges between neighbours (refined by ICP), loop edges from
-verified loops,
-solved by Open3D's Levenberg-Marquardt global optimisation (loop edges uncertain: its line process can prune
-them); the first keyframe is held fixed."""
+"""Pose graph of the keyframes' level frames: odometry edges between neighbours weighted by the front end's drift
+model, and the verified loops that agree with the odometry and with each other (hisc4d.slam.consistency), solved
+by Open3D's Levenberg-Marquardt global optimisation; the first keyframe is held fixed."""
 
 from __future__ import annotations
 
@@ -10,7 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
-from hisc4d.slam.loop_closure import Loop, RegistrationCloud, stacked_target, to_o3d
+from hisc4d.slam.consistency import (FrontEndDrift, GateParams, HISC_ODOM_DRIFT, OdometryChain, consistent_loops,
+                                     edge_covariance, loop_covariance)
+from hisc4d.slam.loop_closure import Loop, RegistrationCloud, to_o3d
 from hisc4d.slam.trajectory import Trajectory, interpolate_poses, invert
 
 reg = o3d.pipelines.registration
@@ -21,33 +22,33 @@ class OdometryEdge:
     source: int
     target: int
     target_T_source: np.ndarray
-    information: np.ndarray
     registered: bool  # refined by ICP (else the odometry's relative pose)
 
 
-def odometry_edges(clouds: list[RegistrationCloud], levels: np.ndarray, refine: bool = True,
-                   stages_m: tuple = (0.6, 0.3), min_fitness: float = 0.6, history: int = 3,
-                   progress=None) -> list[OdometryEdge]:
-    """One edge a keyframe to the one before it: the odometry's relative pose, refined (when `refine`) by ICP of
-    the keyframe's cloud against the `history` keyframes before it, which takes out the front end's short-range
-    scale and heading errors. The information is Open3D's point-cloud information matrix, as for loops."""
+@dataclass
+class PoseGraphResult:
+    poses: np.ndarray        # (K, 4, 4) optimised world_T_level
+    in_graph: list[bool]     # per loop: accepted by ICP and consistent with the odometry and the other loops
+    odometry_chi2: list[float]  # per loop: squared Mahalanobis distance to the odometry (nan: not verified)
+
+
+def odometry_edges(levels: np.ndarray, clouds: list[RegistrationCloud] | None = None, stages_m: tuple = (0.6, 0.3),
+                   min_fitness: float = 0.6, history: int = 3, progress=None) -> list[OdometryEdge]:
+    """One edge a keyframe to the one before it: the odometry's relative pose, refined (when `clouds` are given)
+    by ICP of the keyframe's cloud against the `history` keyframes before it."""
     edges = []
-    for k in range(1, len(clouds)):
-        T = invert(levels[k - 1]) @ levels[k]
-        source = to_o3d(clouds[k])
-        target = stacked_target(clouds, levels, k - 1, 0) if not refine else _history(clouds, levels, k, history)
-        ok = False
-        if refine:
-            result = None
-            Tr = T
+    for k in range(1, len(levels)):
+        T, ok = invert(levels[k - 1]) @ levels[k], False
+        if clouds is not None:
+            source, target = to_o3d(clouds[k]), _history(clouds, levels, k, history)
+            result, Tr = None, T
             for dist in stages_m:
                 result = reg.registration_icp(source, target, dist, Tr, reg.TransformationEstimationPointToPlane(),
                                               reg.ICPConvergenceCriteria(max_iteration=15))
                 Tr = result.transformation
             if result.fitness >= min_fitness:
                 T, ok = np.asarray(Tr), True
-        info = np.asarray(reg.get_information_matrix_from_point_clouds(source, target, stages_m[-1], T))
-        edges.append(OdometryEdge(k, k - 1, T, info if info[5, 5] > 0 else np.eye(6), ok))
+        edges.append(OdometryEdge(k, k - 1, T, ok))
         if progress is not None:
             progress()
     return edges
@@ -63,25 +64,37 @@ def _history(clouds, levels, k, history):
 
 
 def optimise(levels: np.ndarray, edges: list[OdometryEdge], loops: list[Loop],
-             max_distance: float = 0.3, loop_preference: float = 1.0) -> np.ndarray:
-    """Optimised world_T_level of every keyframe (N, 4, 4), the first held fixed."""
-    accepted = [lp for lp in loops if lp.accepted]
-    if not accepted and not any(e.registered for e in edges):
-        return levels.copy()
+             drift: FrontEndDrift = HISC_ODOM_DRIFT, gate: GateParams = GateParams()) -> PoseGraphResult:
+    """Optimised world_T_level of every keyframe, the first held fixed. The odometry edges carry the drift
+    model's information; the loops kept by the consistency test carry their ICP information with its floor, and
+    are certain edges (Open3D's line process would weigh them again by a residual scale of its own)."""
+    edge_covs = [edge_covariance(e.target_T_source, drift) for e in edges]
+    verified = [i for i, lp in enumerate(loops) if lp.accepted]
+    loop_covs = {i: loop_covariance(loops[i].information, loops[i].rmse_m, gate) for i in verified}
+    flags, d2 = consistent_loops(OdometryChain([e.target_T_source for e in edges], edge_covs),
+                                 [(loops[i].query, loops[i].match, loops[i].match_T_query, loop_covs[i])
+                                  for i in verified], gate)
+    in_graph, chi2 = [False] * len(loops), [float("nan")] * len(loops)
+    for i, ok, v in zip(verified, flags, d2):
+        in_graph[i], chi2[i] = ok, v
+    if not any(in_graph) and not any(e.registered for e in edges):
+        return PoseGraphResult(levels.copy(), in_graph, chi2)
     graph = reg.PoseGraph()
     for pose in levels:
         graph.nodes.append(reg.PoseGraphNode(pose))
-    for e in edges:
-        graph.edges.append(reg.PoseGraphEdge(e.source, e.target, e.target_T_source, e.information,
+    for e, cov in zip(edges, edge_covs):
+        graph.edges.append(reg.PoseGraphEdge(e.source, e.target, e.target_T_source, np.linalg.inv(cov),
                                              uncertain=False))
-    for lp in accepted:
-        graph.edges.append(reg.PoseGraphEdge(lp.query, lp.match, lp.match_T_query, lp.information, uncertain=True))
-    option = reg.GlobalOptimizationOption(max_correspondence_distance=max_distance, edge_prune_threshold=0.25,
-                                          preference_loop_closure=loop_preference, reference_node=0)
+    for i in verified:
+        if in_graph[i]:
+            lp = loops[i]
+            graph.edges.append(reg.PoseGraphEdge(lp.query, lp.match, lp.match_T_query, np.linalg.inv(loop_covs[i]),
+                                                 uncertain=False))
+    option = reg.GlobalOptimizationOption(reference_node=0)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         reg.global_optimization(graph, reg.GlobalOptimizationLevenbergMarquardt(),
                                 reg.GlobalOptimizationConvergenceCriteria(), option)
-    return np.stack([np.asarray(n.pose) for n in graph.nodes])
+    return PoseGraphResult(np.stack([np.asarray(n.pose) for n in graph.nodes]), in_graph, chi2)
 
 
 def corrected_trajectory(traj: Trajectory, key_times: np.ndarray, levels: np.ndarray,
