@@ -30,7 +30,7 @@ from hisc4d.errors import HiscError
 from hisc4d.slam import keyframes as kf
 from hisc4d.slam.loop_closure import (Loop, LoopParams, RegistrationCloud, refine_loops, registration_cloud,
                                       verify_all)
-from hisc4d.slam.mapping import GlobalMap, MapParams, build_map, read_map, scene_mesh, write_map
+from hisc4d.slam.mapping import GlobalMap, MapParams, build_map, keyframe_beams, read_map, scene_mesh, write_map
 from hisc4d.capture.device_log import log_files
 from hisc4d.io.ouster.source import is_lcm_log
 from hisc4d.slam.device_odometry import device_front_end
@@ -312,7 +312,8 @@ def run_slam(capture: str | Path, out: str | Path, odom_tum: str | Path | None =
     t0 = time.perf_counter()
     cpu["t"] = cpu_now()
     if fresh("map.ply"):
-        gmap = build_map(keys.clouds, keys.optimised, params.map)
+        beams = keyframe_beams(sensor_info(find_capture(capture)), level_odom.at(keys.times))
+        gmap = build_map(keys.clouds, keys.optimised, params.map, beams)
         write_map(out / "map.ply", gmap)
         timed("map", t0)
         force = True
