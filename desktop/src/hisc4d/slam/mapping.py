@@ -81,6 +81,8 @@ def build_map(clouds: list[KeyframeCloud], poses: np.ndarray, p: MapParams = Map
 
     Summed a chunk of keyframes at a time into per-voxel rows (point sum, view sum, returns, keyframes), so a long
     capture never holds all its placed points at once."""
+    if beams is not None and len(beams.level_T_lidar) != len(clouds):
+        raise ValueError(f"beams of {len(beams.level_T_lidar)} keyframes for {len(clouds)} keyframe clouds")
     keys, rows = np.zeros(0, np.int64), np.zeros((0, 8))
     for a in range(0, len(clouds), chunk):
         part_keys, part_rows = [], []
