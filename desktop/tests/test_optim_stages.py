@@ -132,3 +132,47 @@ def test_bad_config_file_names_itself(tmp_path):
     bad.write_text("{")
     with pytest.raises(HiscError, match="not JSON"):
         load_config(bad)
+
+
+def standing(problem, name: str, frames: int, noise_m: float = 0.0) -> PersonInput:
+    """The person of the synthetic problem standing still in its first pose, with no LiDAR points; `noise_m`: the
+    translation's frame-to-frame noise (a tracked estimate is never exactly still)."""
+    p = next(q for q in problem.people if q.name == name)
+    hold = lambda a: np.repeat(a[:1], frames, 0)
+    trans = hold(p.trans) + np.random.default_rng(0).normal(0.0, noise_m, (frames, 3))
+    return PersonInput(name, hold(p.pose), trans, p.betas, imu_body_pose=hold(p.imu_body_pose))
+
+
+def box_mesh(centre: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import open3d as o3d
+    box = o3d.geometry.TriangleMesh.create_box(*size).translate(centre - size / 2).subdivide_midpoint(2)
+    return np.asarray(box.vertices), np.asarray(box.triangles)
+
+
+def test_a_standing_person_stays_still(problem, body):
+    """A body standing still (0.1 mm of noise), seen by no point: nothing in the data moves it, so it must not
+    start to jitter. Adam's steps are about the learning rate (1 mm) whatever the gradient's size; before (L_trans
+    weight 100, a fresh Adam per stage) the terms of the feet and round-off moved each frame that way, the
+    pelvis's second differences 3.9 mm on average here (the demo's 6 s standing: ACC 0.0 -> 2.5 m/s^2); now 1.3."""
+    person = standing(problem, "second", 40, noise_m=1e-4)
+    cfg = load_config().with_changes(window=60, iterations=(20, 10, 10))
+    r = optimize([person], problem.scene, cfg, body=body, device="cpu", progress=False)["second"]
+    second_difference = lambda t: np.linalg.norm(t[2:] - 2 * t[1:-1] + t[:-2], axis=1)
+    assert second_difference(r.trans).mean() < 2e-3, second_difference(r.trans).mean()
+
+
+def test_a_body_inside_the_scene_is_not_pushed_out(problem, body):
+    """A person mapped where it stood leaves a closed blob in the scene mesh around its body (the demo's second
+    person: 20-85 % of its L_coll vertices behind the surface in 327 of 594 frames). Before, L_coll pushed the body
+    out of its own ghost (the demo: 0.25 m off, global MPJPE 53 -> 259 mm in its first 150 frames); a frame whose
+    initial body is that far inside takes no scene terms."""
+    from hisc4d.optim.driver import SceneInput
+    person = standing(problem, "second", 20)
+    pelvis = person.trans[0]
+    floor = problem.scene
+    ghost_v, ghost_f = box_mesh(pelvis + np.array([0.0, 0.0, 0.1]), np.array([0.45, 0.35, 1.0]))
+    scene = SceneInput(np.concatenate([floor.vertices, ghost_v]),
+                       np.concatenate([floor.faces, ghost_f + len(floor.vertices)]))
+    cfg = load_config().with_changes(window=60, iterations=(20, 10, 0))
+    r = optimize([person], scene, cfg, body=body, device="cpu", progress=False)["second"]
+    assert np.abs(r.trans - person.trans).max() < 0.01

@@ -36,6 +36,8 @@ class OptimConfig:
     max_points_per_frame: int = 1024
     collision_voxel_m: float = 0.05   # vertex subsample for L_coll (one vertex per voxel of the rest mesh)
     collision_margin_m: float = 0.25  # L_coll looks at vertices nearer the scene than this at a stage's start
+    scene_max_inside: float = 0.1     # frames whose initial body has more of its L_coll vertices behind the scene
+                                      # surface take no L_cont, L_coll (both soles under a floor: about 4 %)
     penetration_voxel_m: float = 0.06  # the same per body region for L_pen
     foot_toe_stride: int = 12         # every n-th toe vertex joins the heel vertices in the foot sets
     field_voxel_m: float = 0.02

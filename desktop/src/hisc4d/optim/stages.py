@@ -1,8 +1,9 @@
 """One window of one person through the three stages: 1 translation, 2 + global rotation, 3 + all joints.
 
-Adam, fresh per stage, on the translation T, a world-frame correction of the global rotation R and the joint
-rotations theta. The first `fixed` frames of a window are the previous window's result and stay as they are: the
-smoothness terms across them join the windows without a seam.
+One Adam for the window on the translation T, then also a world-frame correction of the global rotation R, then
+also the joint rotations theta (each stage adds its variables; those already optimized keep their moments). The
+first `fixed` frames of a window are the previous window's result and stay as they are: the smoothness terms across
+them join the windows without a seam.
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ class WindowProblem:
         self.pen_skin, self.pen_normals = kin.skin_matrix(lv.index[pen]), kin.normal_matrix(lv.index[pen])
         self.visible = None
         self.points_tree = None  # the human points' k-d tree, the same all window
+        self.scene_frames = None  # (k,) frames that take L_cont and L_coll, set from the initial motion
 
     @staticmethod
     def _distinct(pairs):
@@ -118,14 +120,19 @@ class WindowProblem:
             # L_coll only where a vertex can reach the scene within the stage: the others add exactly 0
             collision = lv.index[lv.collision]
             s0 = self.field.signed_distance(skin_world(world, self.kin.skin_matrix(collision)))
-            near = s0 < cfg.collision_margin_m
+            if self.scene_frames is None:
+                # a frame whose initial body lies largely behind the scene's surface takes no scene terms: the scene
+                # there holds the body's own volume (a person mapped where it stood), not something it touches
+                self.scene_frames = (s0 < 0).double().mean(1) <= cfg.scene_max_inside
+            near = (s0 < cfg.collision_margin_m) & self.scene_frames[:, None]
             columns = torch.nonzero(near.any(0)).squeeze(1)
             frame, column = torch.nonzero(near[:, columns], as_tuple=True)
             # the contact set: both feet, then the collision vertices near the scene in some frame
             self.contact_skin = self.kin.skin_matrix(torch.cat([self.feet, collision[columns]]))
             dev = d.trans.device
             # L_cont reads a foot only in the frames where it is stable (the others add exactly 0): look up those
-            self.stable_frames = [torch.nonzero(self.stable[:, side]).squeeze(1) for side in (0, 1)]
+            self.stable_frames = [torch.nonzero(self.stable[:, side] & self.scene_frames).squeeze(1)
+                                  for side in (0, 1)]
             parts = [torch.arange(self.n_left, device=dev), torch.arange(self.n_left, self.feet.numel(), device=dev)]
             foot_frames = [f[:, None].expand(-1, len(v)).reshape(-1) for f, v in zip(self.stable_frames, parts)]
             foot_columns = [v.repeat(len(f)) for f, v in zip(self.stable_frames, parts)]
@@ -199,10 +206,16 @@ class WindowProblem:
 
     def run(self) -> WindowResult:
         losses = []
+        optimizer = None
         for stage, iterations in enumerate(self.cfg.iterations, start=1):
-            params = [self.free_trans] + ([self.free_delta] if stage >= 2 else []) + \
-                     ([self.free_body] if stage >= 3 else [])
-            optimizer = torch.optim.Adam(params, lr=self.cfg.learning_rate)
+            new = [[self.free_trans], [self.free_delta], [self.free_body]][stage - 1]
+            # one Adam for the whole window, each stage adding its variables: a fresh one would restart the moment
+            # estimates of those already optimized, and its first step moves every variable by the learning rate
+            # along the sign of its gradient, however small (a frame nothing pulls: its round-off)
+            if optimizer is None:
+                optimizer = torch.optim.Adam(new, lr=self.cfg.learning_rate)
+            else:
+                optimizer.add_param_group({"params": new})
             self._start_stage()
             last = {}
             for it in range(1, iterations + 1):
