@@ -50,7 +50,9 @@ Daemon::Daemon(CaptureConfig config) : config_(std::move(config)), streams_(make
               << config_.socket_buffer_bytes << " (raise net.core.rmem_max or run with CAP_NET_ADMIN)" << std::endl;
   reported_dead_.assign(streams_.all.size(), false);
   if (config_.live_odometry) {
-    live_odometry_ = std::make_unique<LiveOdometry>(*this, live_map_, config_.performers);
+    LiveOdometryOptions odometry_options;
+    odometry_options.tilt_down_deg = config_.lidar_tilt_down_deg;
+    live_odometry_ = std::make_unique<LiveOdometry>(*this, live_map_, config_.performers, odometry_options);
     listeners_.push_back(live_odometry_->listener());
   }
   events_ = std::make_unique<EventStream>([this] { return status_json(status()); }, live_map_);

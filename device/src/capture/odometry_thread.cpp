@@ -64,12 +64,14 @@ struct LiveOdometry::Worker {
   int64_t last_scan_ns = 0;
   int late_streak = 0;  // lidar packets in a row that the assembler took for late
 
-  bool ready(const MetadataPtr& m) {
+  bool ready(const MetadataPtr& m, double tilt_down_deg) {
     if (!m || !m->info || !m->format) return false;
     if (m == metadata) return true;
     metadata = m;
     assembler.emplace(*m->format);
-    builder.emplace(*m->info);
+    odometry::ScanOptions scan;
+    scan.mask.down = odometry::mount_down_direction(tilt_down_deg);
+    builder.emplace(*m->info, scan);
     restart();
     return true;
   }
@@ -162,7 +164,7 @@ void LiveOdometry::run() {
         sink_.send(kChannelSync, encode_message(sync::to_message(*e, performer->name, mono_now_ns())), real_now_ns());
       continue;
     }
-    if (!w.ready(item.metadata)) continue;
+    if (!w.ready(item.metadata, options_.tilt_down_deg)) continue;
     if (item.kind == PacketKind::imu) {
       w.imu.clear();
       ouster::parse_imu_samples(*w.metadata->format, item.bytes.data(), w.imu);

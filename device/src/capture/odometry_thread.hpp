@@ -22,6 +22,7 @@ namespace hisc::capture {
 struct LiveOdometryOptions {
   size_t max_queued_bytes = size_t(64) << 20;  // about 1.5 s of 1024x20 lidar packets; more are not queued
   int64_t mocap_frame_ns = 10000000;           // PN Studio's frame counter ticks at 100 Hz: the suit's clock
+  double tilt_down_deg = 45.0;                 // the mount's (rig file), for the mask of the wearer's body
 };
 
 class LiveOdometry {

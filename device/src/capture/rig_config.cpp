@@ -110,6 +110,9 @@ CaptureConfig parse_rig(const Json& rig, const std::string& path) {
   Section top(path, &rig, "");
   top.text("lidar_mode", c.lidar_mode);
   c.performers = parse_performers(rig, path);
+  const Section mount = top.child("lidar_mount");
+  mount.number("tilt_down_deg", c.lidar_tilt_down_deg, -90.0);
+  if (c.lidar_tilt_down_deg >= 90.0) mount.fail("tilt_down_deg", "must be below 90");
 
   const Section cap = top.child("capture");
   const Section o = cap.child("ouster");

@@ -59,6 +59,7 @@ struct CaptureConfig {
   HttpConfig http;
   ButtonConfig button;
   bool live_odometry = true;  // odometry, live sync jumps and the phone's map; off = logging only
+  double lidar_tilt_down_deg = 45.0;  // lidar_mount.tilt_down_deg: the axis of the live odometry's body mask
 };
 
 // Throws hisc::Error `RIG: capture.KEY: what is wrong`.

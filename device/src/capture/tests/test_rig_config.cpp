@@ -34,6 +34,13 @@ TEST(RigConfig, DefaultRigFileParsesToTheContractValues) {
   EXPECT_EQ(c.control_socket, "/run/hisc/capture.sock");
   EXPECT_EQ(performer_of(c, 1)->name, "second");
   EXPECT_EQ(performer_of(c, 7), nullptr);
+  EXPECT_EQ(c.lidar_tilt_down_deg, 45.0);
+}
+
+TEST(RigConfig, TheMountTiltIsReadForTheLiveBodyMask) {
+  EXPECT_EQ(parse_rig(Json{{"lidar_mount", {{"tilt_down_deg", 30.0}}}}, "rig.json").lidar_tilt_down_deg, 30.0);
+  EXPECT_NE(error_of(Json{{"lidar_mount", {{"tilt_down_deg", 95.0}}}}).find("tilt_down_deg"), std::string::npos);
+  EXPECT_NE(error_of(Json{{"lidar_mount", {{"tilt_down_deg", "steep"}}}}).find("rig.json"), std::string::npos);
 }
 
 TEST(RigConfig, AbsentCaptureSectionGivesTheDefaults) {
