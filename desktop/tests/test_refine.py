@@ -123,3 +123,40 @@ def test_the_summary_and_eval_print_the_comparison_table(refined, report, capsys
     text = capsys.readouterr().out
     assert "mpjpe" in text and "per-vertex" in text
     assert "ate_m" in report and report["ate_m"] < 0.01  # the simulator's own poses
+
+
+def test_the_ablation_runs_each_set_of_loss_groups_and_eval_prints_its_table(refined, sim_gym20, tmp_path, capsys):
+    """`hisc4d refine --ablation` (paper Table 5) on a copy of the output, with 2 iterations a stage: four more
+    runs, each with only its groups' weights, and `hisc4d eval --ablation` prints one row per run and ours."""
+    import json
+    import shutil
+
+    from hisc4d.optim.ablation import ABLATIONS, LOSS_GROUPS, ablated_config, ablation_name
+    from hisc4d.optim.config import DEFAULT_FILE, load_config
+
+    smt = ablated_config(load_config(), ("smt",))
+    assert {n for n, w in smt.weights.items() if w > 0} == set(LOSS_GROUPS["smt"])
+    out = tmp_path / "out"
+    shutil.copytree(refined, out, ignore=shutil.ignore_patterns("export", "optim"))
+    assert main(["eval", str(out), "--ablation", "--no-progress"]) == 0
+    assert "no ablation results" in capsys.readouterr().out
+    settings = json.loads(DEFAULT_FILE.read_text())
+    settings["iterations"] = [2, 2, 2]
+    config = tmp_path / "quick.json"
+    config.write_text(json.dumps(settings))
+    assert main(["refine", str(sim_gym20), "-o", str(out), "--config", str(config), "--ablation", "--no-export",
+                 "--no-eval", "--no-progress", "--threads", "1", "--device", "cpu"]) == 0
+    poses = {}
+    for groups in ABLATIONS:
+        for role in ("wearer", "second"):
+            poses[role, groups] = np.load(out / "ablation/persons" / role / f"{ablation_name(groups)}.npz")["poses"]
+    for role in ("wearer", "second"):
+        ours = np.load(out / "persons" / role / "ours.npz")["poses"]
+        assert not np.array_equal(poses[role, ("smt",)], ours)
+        assert not np.array_equal(poses[role, ("smt", "self", "phy")], poses[role, ("smt", "self", "scene")])
+    capsys.readouterr()
+    assert main(["eval", str(out), "--ablation", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "ablation, wearer:" in text and "ablation, second:" in text and "not run" not in text
+    table = text[text.index("ablation, wearer:"):]
+    assert table.count("\n") >= 2 * (len(ABLATIONS) + 2) and "GLE" in table and "CD_v2p" in table

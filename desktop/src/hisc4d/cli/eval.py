@@ -21,6 +21,8 @@ def add_parser(sub) -> None:
     p.add_argument("output", type=Path, help="the output folder of the refiner's stages")
     p.add_argument("--gt", type=Path, metavar="CAPTURE", help="a simulated capture whose gt.npz to compare with")
     p.add_argument("--model", type=Path, help="SMPL model file or folder (default: $HISC4D_BODY_MODEL or the open one)")
+    p.add_argument("--ablation", action="store_true", help="also the table of loss-group ablations (paper Table "
+                   "5) from OUT/ablation, which `hisc4d refine CAPTURE -o OUT --ablation` makes")
     p.add_argument("--json", action="store_true", help="print the report as JSON (SI units)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(run=run)
@@ -74,10 +76,46 @@ def print_table(report: dict) -> None:
         print("  " + f"{label:18s}" + "".join(f" {c:>{width}s}" for c in cells))
 
 
+# Table 5's metrics per person
+ABLATION_METRICS = {"wearer": ("cd_foot_m", "acc_mps2", "l_coll_m", "gle_m", "mpjpe_m"),
+                    "second": ("cd_foot_m", "acc_mps2", "l_coll_m", "cd_v2p_m", "mpjpe_m")}
+
+
+def print_ablation(report: dict) -> None:
+    """The paper's ablation table (Table 5): per person, one row per set of loss groups kept (all four is ours),
+    one column per metric."""
+    from hisc4d.optim.ablation import ABLATIONS, LOSS_GROUPS, ablation_name
+
+    runs = report.get("ablation", {})
+    if not runs:
+        print(f"  no ablation results in {report['output']}/ablation (`hisc4d refine CAPTURE -o OUT --ablation` "
+              "makes them)")
+        return
+    labels = {key: (label, scale) for key, label, scale in TABLE_ROWS}
+    groups = tuple(LOSS_GROUPS)
+    for role, keys in ABLATION_METRICS.items():
+        rows = [(ablation_name(g), g, runs.get(role, {}).get(ablation_name(g))) for g in ABLATIONS]
+        rows.append(("ours", groups, report.get("persons", {}).get(role, {}).get("ours")))
+        keys = [k for k in keys if any(r and r.get(k) is not None for _, _, r in rows)]
+        if not any(r for _, _, r in rows):
+            continue
+        print(f"  ablation, {role}:")
+        print("  " + "".join(f" {g:>5s}" for g in groups) + "".join(f" {labels[k][0]:>18s}" for k in keys))
+        for name, kept, r in rows:
+            marks = "".join(f" {'x' if g in kept else '-':>5s}" for g in groups)
+            cells = []
+            for k in keys:
+                v = None if r is None else r.get(k)
+                scale = labels[k][1]
+                cells.append("not run" if r is None else "n/a" if v is None or math.isnan(v) else
+                             f"{v * scale:.{3 if scale == 1.0 else 1}f}")
+            print("  " + marks + "".join(f" {c:>18s}" for c in cells))
+
+
 def run(args: argparse.Namespace) -> int:
     from hisc4d.metrics.evaluate import evaluate
 
-    report = evaluate(args.output, args.gt, args.model, progress=not args.no_progress)
+    report = evaluate(args.output, args.gt, args.model, progress=not args.no_progress, ablation=args.ablation)
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
@@ -92,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
     if "scene" in report:
         print(f"  scene for CD_foot and L_coll: {report['scene']}")
     print_table(report)
+    if args.ablation:
+        print_ablation(report)
     if len(report) == 1:
         print("  nothing to evaluate yet (no sync.json, trajectory, map or persons/ results)")
     return 0

@@ -27,6 +27,8 @@ def add_parser(sub) -> None:
     p.add_argument("--device", choices=["cpu", "cuda"], help="torch device (default: cuda when available)")
     p.add_argument("--model", type=Path, help="SMPL model file (default: $HISC4D_BODY_MODEL, else the open model)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--ablation", action="store_true", help="also the loss-group ablation (paper Table 5): four more "
+                   "optimizations into OUT/ablation, printed by `hisc4d eval OUT --ablation`")
     p.add_argument("--no-export", action="store_true", help="skip OUT/export")
     p.add_argument("--no-eval", action="store_true", help="end without the metrics table")
     p.add_argument("--no-progress", action="store_true")
@@ -36,7 +38,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from hisc4d.cli.eval import print_table
+    from hisc4d.cli.eval import print_ablation, print_table
     from hisc4d.metrics.evaluate import evaluate
     from hisc4d.optim.pipeline import RefineOptions, refine
 
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
             raise HiscError("refine: --threads must be at least 1")
         torch.set_num_threads(args.threads)
     opts = RefineOptions(args.trajectory, args.odom_bin, args.config, args.device, args.model,
-                         export=not args.no_export, progress=not args.no_progress)
+                         export=not args.no_export, ablation=args.ablation, progress=not args.no_progress)
     summary = refine(args.capture, args.output, opts)
     print(f"\n{args.capture} -> {args.output}")
     for name, t in summary["stages"].items():
@@ -60,5 +62,8 @@ def run(args: argparse.Namespace) -> int:
         losses = ", ".join(f"{k} {v:.4g}" for k, v in sorted(summary["final_losses"][name].items()))
         print(f"  {name}: {n} frames optimized; last window's weighted terms: {losses}")
     if not args.no_eval:
-        print_table(evaluate(args.output, model=args.model, progress=not args.no_progress))
+        report = evaluate(args.output, model=args.model, progress=not args.no_progress, ablation=args.ablation)
+        print_table(report)
+        if args.ablation:
+            print_ablation(report)
     return 0

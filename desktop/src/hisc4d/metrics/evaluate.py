@@ -139,7 +139,9 @@ def _person_metrics(body: BodyModel, r: PersonResult, scene, points, grid, truth
 
 
 def evaluate(out_dir: Path, gt_capture: Path | None = None, model: Path | None = None,
-             progress: bool = False) -> dict:
+             progress: bool = False, ablation: bool = False) -> dict:
+    """Every metric OUT's results allow; with `ablation`, report["ablation"][role][name] for the loss-group
+    ablation's runs (hisc4d.optim.ablation) too."""
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise file_error(out_dir, "no such output folder")
@@ -184,13 +186,17 @@ def evaluate(out_dir: Path, gt_capture: Path | None = None, model: Path | None =
         report["scene"] = "the true scene (gt)"
     elif scene_path is not None:
         report["scene"] = str(scene_path)
-    results = person_results(out_dir)
-    if results:
+    groups = {"persons": person_results(out_dir)}
+    if ablation:
+        from hisc4d.optim.ablation import ABLATION_DIR
+
+        groups["ablation"] = person_results(out_dir / ABLATION_DIR)
+    if any(groups.values()):
         body = BodyModel.load(model, dtype=torch.float64)
-        report["persons"] = {}
-        for r in tqdm(results, desc="evaluating", disable=not progress, leave=False):
+        todo = [(key, r) for key, results in groups.items() for r in results]
+        for key, r in tqdm(todo, desc="evaluating", disable=not progress, leave=False):
             points = load_points(out_dir, r.role) if r.role == "second" and calib is not None else None
             grid = (np.array(calib["beam_altitudes_deg"]), int(calib["columns"])) if points is not None else None
-            report["persons"].setdefault(r.role, {})[r.method] = _person_metrics(
+            report.setdefault(key, {}).setdefault(r.role, {})[r.method] = _person_metrics(
                 body, r, scene, points, grid, truth if sim_to_w is not None else None, sim_to_w)
     return report

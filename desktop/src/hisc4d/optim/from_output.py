@@ -65,7 +65,8 @@ def person_inputs(out_dir: Path, world_T_lidar: np.ndarray) -> tuple[list[Person
     return people, initial, spans
 
 
-def save_ours(out_dir: Path, initial: dict[str, PersonResult], spans: dict[str, slice], results) -> list[Path]:
+def save_ours(out_dir: Path, initial: dict[str, PersonResult], spans: dict[str, slice], results,
+              method: str = "ours") -> list[Path]:
     paths = []
     for role, r in initial.items():
         poses, trans = r.poses.copy(), r.trans.copy()
@@ -73,5 +74,5 @@ def save_ours(out_dir: Path, initial: dict[str, PersonResult], spans: dict[str, 
         poses[s], trans[s] = results[role].pose, results[role].trans
         valid = np.zeros_like(r.valid)
         valid[s] = True
-        paths.append(PersonResult(role, "ours", r.lidar_time_s, poses, trans, r.betas, valid & r.valid).save(out_dir))
+        paths.append(PersonResult(role, method, r.lidar_time_s, poses, trans, r.betas, valid & r.valid).save(out_dir))
     return paths

@@ -33,6 +33,7 @@ class RefineOptions:
     device: str | None = None        # cpu, cuda, or None: cuda when available
     model: Path | None = None
     export: bool = True
+    ablation: bool = False           # also the loss-group ablation (hisc4d.optim.ablation)
     progress: bool = True
     timing: dict = field(default_factory=dict)
 
@@ -129,6 +130,13 @@ def refine(capture_dir: Path, out: Path, opts: RefineOptions = RefineOptions()) 
     summary["final_losses"] = {name: r.losses[-1][-1] for name, r in results.items()}
     summary["frames"] = {p.name: len(p.pose) for p in people}
     _timed(opts, "optimize", t0, c0)
+
+    if opts.ablation:
+        from hisc4d.optim.ablation import run_ablations
+
+        t0, c0 = _stage(opts, "ablation (4 more optimizations)")
+        run_ablations(out, world_T_lidar, config, body, device, opts.progress)
+        _timed(opts, "ablation", t0, c0)
 
     if opts.export:
         from hisc4d.export.all import export_all
