@@ -5,17 +5,15 @@ Then the same on a simulated capture against its true scene (the truth only scor
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 import pytest
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from hisc4d.cli.main import main
 from hisc4d.slam.evaluation import ground_truth_trajectory
-from hisc4d.slam.keyframes import KeyframeCloud, level_frame, voxel_mean
+from hisc4d.slam.keyframes import KeyframeCloud, voxel_mean
+from hisc4d.slam.map_evaluation import map_figures, without_free_space
 from hisc4d.slam.mapping import KeyframeBeams, MapParams, build_map
-from hisc4d.slam.pipeline import load_keyframes
-from hisc4d.slam.trajectory import invert, read_tum, transform_points, write_tum
+from hisc4d.slam.trajectory import invert, write_tum
 
 ALTITUDES = np.radians(np.linspace(-22.5, 22.5, 128))
 COLUMNS = 1024
@@ -121,41 +119,18 @@ def building():
 
 def test_the_map_of_a_simulated_walk_loses_its_ghost_not_its_scene(building, tmp_path):
     """`hisc4d map` with the true trajectory as its front end (so that only the map is judged): the map points off
-    the true scene where the people stood mostly go, the scene's scanned surface is covered as before, and what
-    is dropped is off the scene."""
+    the true scene where the people stood mostly go, what is dropped is off the scene, and the scene's scanned
+    surface is covered as before."""
     truth = ground_truth_trajectory(building / "gt.npz")
     odom = tmp_path / "odom.txt"
     write_tum(odom, truth.transformed(invert(truth.poses[0])), "test stand-in front end: the true trajectory")
     out = tmp_path / "out"
     assert main(["map", str(building), "-o", str(out), "--odom", str(odom), "--no-mesh", "--no-progress"]) == 0
-    keys = load_keyframes(out)
-    old = build_map(keys.clouds, keys.optimised)  # the same map without the free-space test
-    new = np.asarray(o3d.io.read_point_cloud(str(out / "map.ply")).points)
-    slam = read_tum(out / "traj_slam.txt")
-    gt_T_est = truth.at(slam.times[:1])[0] @ invert(slam.poses[0])
-    mesh = o3d.io.read_triangle_mesh(str(building / "scene.ply"))
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
-
-    def off_scene(points):
-        placed = transform_points(gt_T_est, points).astype(np.float32)
-        return scene.compute_distance(o3d.core.Tensor(placed)).numpy() > 0.05, placed
-
-    gt = np.load(building / "gt.npz")
-    paths = [cKDTree(gt[f"{who}_trans"][::25, :2]) for who in ("second", "wearer")]
-
-    def ghost(points):
-        off, placed = off_scene(points)
-        return off & (np.minimum(*[p.query(placed[:, :2])[0] for p in paths]) < 0.4), placed
-
-    ghost_old, placed_old = ghost(old.points)
-    ghost_new, placed_new = ghost(new)
-    assert ghost_old.sum() > 150
-    assert ghost_new.sum() < 0.5 * ghost_old.sum()
-    dropped = cKDTree(new).query(old.points)[0] > 1e-4
-    assert dropped.sum() == len(old.points) - len(new) > 100
-    assert off_scene(old.points[dropped])[0].mean() > 0.95
-    on = placed_old[~off_scene(old.points)[0]]
-    reach_old = cKDTree(placed_old).query(on)[0]
-    reach_new = cKDTree(placed_new).query(on)[0]
-    assert (reach_new < 0.05).mean() > (reach_old < 0.05).mean() - 0.001
+    new = map_figures(building, out)
+    old = map_figures(building, out, *without_free_space(out, mesh=False))
+    assert old["map_off_scene_where_people_stood"] > 150
+    assert new["map_off_scene_where_people_stood"] < 0.5 * old["map_off_scene_where_people_stood"]
+    dropped = old["map_points"] - new["map_points"]
+    assert dropped > 100
+    assert old["map_off_scene"] - new["map_off_scene"] > 0.95 * dropped  # the new map is the old less those
+    assert new["scene_covered_5cm"] > old["scene_covered_5cm"] - 0.001
