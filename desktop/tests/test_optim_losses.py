@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from hisc4d.optim import physical, scene, self_terms, smooth
-from hisc4d.optim.lidar_view import nearest_in_frame, pack, visible_at_lidar_resolution
+from hisc4d.optim.lidar_view import nearest_in_frame, pack, visible_at_lidar_resolution, visible_from_the_sensor
 from hisc4d.optim.scene_field import SceneField
 from hisc4d.optim.synthetic import floor_mesh
 
@@ -242,6 +242,30 @@ def test_visible_vertices_face_the_sensor_one_per_cell():
     el = np.arcsin(seen[:, 2] / np.linalg.norm(seen, axis=1))
     keys = np.round(az / (2 * np.pi / 1024)) * 1000 + np.round((el + np.radians(22.5)) / np.radians(45.0 / 127))
     assert len(np.unique(keys)) == len(keys)
+
+
+def test_a_body_part_hidden_behind_another_is_not_visible_at_close_range():
+    """The second person 1 m away, an arm (a small dense sphere) behind its torso (a coarse one): the z-buffer of
+    the vertices lets the arm through (the torso's vertices lie farther apart than the beams' cells), so L_v2p
+    pulled unseen vertices onto the seen points (the demo's frames 280-345: 80 mm off, global MPJPE 60 -> 78 mm
+    where Baseline 2 had it). Hidden Point Removal keeps only the front."""
+    import open3d as o3d
+    torso = o3d.geometry.TriangleMesh.create_sphere(0.2, resolution=12)
+    arm = o3d.geometry.TriangleMesh.create_sphere(0.05, resolution=30).translate((0.3, 0.0, 0.0))
+    body = torso + arm
+    body.compute_vertex_normals()
+    v = np.asarray(body.vertices)[None] + [1.0, 0.0, 0.0]
+    n = np.asarray(body.vertex_normals)[None]
+    behind = np.arange(len(v[0])) >= len(torso.vertices)
+    pose = np.eye(4)[None]
+    (zbuffer,) = visible_at_lidar_resolution(v, n, pose, 1024, 128, 45.0)
+    assert behind[zbuffer].sum() > 10  # the defect the HPR below removes
+    beams = np.linspace(-22.0, 20.5, 128)
+    (seen,) = visible_from_the_sensor(v, pose, beams, 1024, np.array([True]))
+    assert behind[seen].sum() == 0 and (~behind[seen]).sum() > 20
+    assert (v[0, seen, 0] < 1.0 + 1e-9).all()  # the torso's near half
+    (none,) = visible_from_the_sensor(v, pose, beams, 1024, np.array([False]))
+    assert len(none) == 0  # a frame without points needs no visible set
 
 
 def test_pack_caps_and_pads():

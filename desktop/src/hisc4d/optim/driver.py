@@ -42,6 +42,7 @@ class PersonInput:
     head_to_lidar: np.ndarray | None = None  # (3,) the LiDAR's position in the head joint's frame; None: from frame 0
     points: list[np.ndarray] | None = None   # per frame (n_i, 3) world points on this person
     viewer_T: np.ndarray | None = None       # (T, 4, 4) the LiDAR that took `points`
+    viewer_beams_deg: np.ndarray | None = None  # (R,) its beams' altitudes: the vertices it sees by HPR (else z-buffer)
 
     def check(self) -> None:
         t = len(self.pose)
@@ -105,8 +106,9 @@ def build_scene_field(scene: SceneInput, people: list[PersonInput], config: Opti
 
 def _fingerprint(person: PersonInput, config: OptimConfig, index: int) -> str:
     h = hashlib.sha256(config.fingerprint().encode())
-    for a in (person.pose, person.trans, person.betas):
-        h.update(np.ascontiguousarray(a, np.float64).tobytes())
+    for a in (person.pose, person.trans, person.betas, person.viewer_beams_deg):
+        if a is not None:
+            h.update(np.ascontiguousarray(a, np.float64).tobytes())
     h.update(f"{person.name}/{index}".encode())
     return h.hexdigest()[:20]
 
@@ -196,6 +198,7 @@ def _optimize_person(person: PersonInput, person_index: int, field: SceneField, 
                              config.max_points_per_frame, rng, width=3)
             data.points, data.points_mask = _as(pts, device), torch.as_tensor(mask, device=device)
             data.viewer_T = person.viewer_T[start:end]
+            data.viewer_beams_deg = person.viewer_beams_deg
         result = WindowProblem(kin, lv, field, config, data, rng).run()
         trans_out[start:end], rot_out[start:end], body_out[start:end] = result.trans, result.rotation, result.body_pose
         losses.append(result.losses)

@@ -39,6 +39,7 @@ def person_inputs(out_dir: Path, world_T_lidar: np.ndarray) -> tuple[list[Person
     out_dir = Path(out_dir)
     people, initial, spans = [], {}, {}
     loc = json.loads((out_dir / "localize.json").read_text()) if (out_dir / "localize.json").is_file() else {}
+    calib = json.loads((out_dir / "calib.json").read_text()) if (out_dir / "calib.json").is_file() else {}
     for role in ("wearer", "second"):
         path = out_dir / PERSONS_DIR / role / "baseline2.npz"
         if not path.is_file():
@@ -59,6 +60,8 @@ def person_inputs(out_dir: Path, world_T_lidar: np.ndarray) -> tuple[list[Person
                 p.points = [pts.points[starts[i]:starts[i + 1]] @ pts.world_T_lidar[i, :3, :3].T
                             + pts.world_T_lidar[i, :3, 3] for i in frames]
                 p.viewer_T = pts.world_T_lidar[s]
+                if "beam_altitudes_deg" in calib:
+                    p.viewer_beams_deg = np.asarray(calib["beam_altitudes_deg"], float)
         people.append(p)
     if not people:
         raise file_error(out_dir / PERSONS_DIR, "no baseline2.npz of either person (localisation and tracking)")

@@ -44,6 +44,25 @@ def visible_at_lidar_resolution(vertices: np.ndarray, normals: np.ndarray, world
     return np.split(verts, split)
 
 
+def visible_from_the_sensor(vertices: np.ndarray, world_T_lidar: np.ndarray, beam_altitudes_deg: np.ndarray,
+                            columns: int, frames: np.ndarray) -> list[np.ndarray]:
+    """Per frame, the indices of the vertices the LiDAR sees (paper Fig. 4): Hidden Point Removal from the sensor,
+    the beams' field of view, one vertex per range-image pixel (`hisc4d.metrics.scene.visible_vertices`, the set
+    CD_v2p measures); only in the frames `frames` ((k,) bool: those with points), none elsewhere. The z-buffer of
+    `visible_at_lidar_resolution` lets hidden vertices through within 1-2 m, where the body's vertices lie farther
+    apart than the beams' cells and a hidden vertex rarely shares a cell with one in front of it."""
+    from hisc4d.metrics.scene import visible_vertices
+
+    out = []
+    for v, pose, wanted in zip(vertices, world_T_lidar, frames):
+        if not wanted:
+            out.append(np.zeros(0, np.int64))
+            continue
+        inverse = np.linalg.inv(pose)
+        out.append(visible_vertices(v @ inverse[:3, :3].T + inverse[:3, 3], beam_altitudes_deg, columns))
+    return out
+
+
 def pack(per_frame: list[np.ndarray], cap: int, rng: np.random.Generator, width: int | None = None) \
         -> tuple[np.ndarray, np.ndarray]:
     """Lists of per-frame rows -> (k, n, ...) padded array and (k, n) mask, at most `cap` rows per frame (a random

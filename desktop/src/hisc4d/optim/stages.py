@@ -16,7 +16,8 @@ import torch
 from hisc4d.optim import physical, scene, self_terms, smooth
 from hisc4d.optim.config import OptimConfig
 from hisc4d.optim.kinematics import HEAD, BodyKinematics, PerFrameSkin, place, root_rotation, skin_world
-from hisc4d.optim.lidar_view import FrameTree, nearest_in_frame, pack, visible_at_lidar_resolution
+from hisc4d.optim.lidar_view import (FrameTree, nearest_in_frame, pack, visible_at_lidar_resolution,
+                                     visible_from_the_sensor)
 from hisc4d.optim.scene_field import SceneField
 from hisc4d.optim.subsets import LossVertices
 
@@ -36,6 +37,7 @@ class WindowInput:
     points: torch.Tensor | None = None           # (k, m, 3) human points (L_v2p, L_p2m)
     points_mask: torch.Tensor | None = None
     viewer_T: np.ndarray | None = None           # (k, 4, 4) the LiDAR that saw the points
+    viewer_beams_deg: np.ndarray | None = None   # its beams' altitudes (calibration); None: the z-buffer of the config
 
 
 @dataclass
@@ -107,8 +109,12 @@ class WindowProblem:
         self.visible = None
         if d.points is not None:
             verts, normals = self._world_mesh()
-            per_frame = visible_at_lidar_resolution(verts, normals, d.viewer_T, cfg.lidar_columns, cfg.lidar_rows,
-                                                    cfg.lidar_vfov_deg)
+            if d.viewer_beams_deg is not None:
+                per_frame = visible_from_the_sensor(verts, d.viewer_T, d.viewer_beams_deg, cfg.lidar_columns,
+                                                    d.points_mask.any(1).cpu().numpy())
+            else:
+                per_frame = visible_at_lidar_resolution(verts, normals, d.viewer_T, cfg.lidar_columns,
+                                                        cfg.lidar_rows, cfg.lidar_vfov_deg)
             idx, mask = pack(per_frame, cfg.max_points_per_frame, self.rng, width=None)
             self.visible = torch.as_tensor(idx, device=d.trans.device)
             self.visible_mask = torch.as_tensor(mask, device=d.trans.device)
