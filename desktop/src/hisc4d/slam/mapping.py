@@ -146,7 +146,8 @@ def read_map(path) -> GlobalMap:
 
 def scene_mesh(m: GlobalMap, p: MapParams = MapParams()) -> o3d.geometry.TriangleMesh:
     """Screened Poisson surface of the map (oriented normals), trimmed where the map gives it no support: the
-    lowest-density vertices and those farther than `max_mesh_distance_m` from every map point."""
+    lowest-density vertices and those farther than `max_mesh_distance_m` from every map point; and without its few
+    zero-area triangles (no normal: a body vertex nearest one got a NaN collision depth in `hisc4d eval`)."""
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(m.points))
     pcd.normals = o3d.utility.Vector3dVector(m.normals)
     pcd = pcd.voxel_down_sample(p.mesh_voxel_m)
@@ -158,6 +159,9 @@ def scene_mesh(m: GlobalMap, p: MapParams = MapParams()) -> o3d.geometry.Triangl
     far, _ = cKDTree(m.points).query(verts, distance_upper_bound=p.max_mesh_distance_m)
     cut = (densities < np.quantile(densities, p.density_quantile)) | ~np.isfinite(far)
     mesh.remove_vertices_by_mask(cut)
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+    mesh.remove_triangles_by_mask(np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+                                  < 1e-12)
     mesh.remove_unreferenced_vertices()
     mesh.compute_vertex_normals()
     return mesh
