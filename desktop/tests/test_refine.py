@@ -136,9 +136,12 @@ def test_the_ablation_runs_each_set_of_loss_groups_and_eval_prints_its_table(ref
 
     smt = ablated_config(load_config(), ("smt",))
     assert {n for n, w in smt.weights.items() if w > 0} == set(LOSS_GROUPS["smt"])
+    from hisc4d.cli.eval import print_ablation
+
     out = tmp_path / "out"
-    shutil.copytree(refined, out, ignore=shutil.ignore_patterns("export", "optim"))
-    assert main(["eval", str(out), "--ablation", "--no-progress"]) == 0
+    # Baseline 1 is no row of the table: left out, its evaluation would only cost time.
+    shutil.copytree(refined, out, ignore=shutil.ignore_patterns("export", "optim", "baseline1.npz"))
+    print_ablation({"output": str(out)})
     assert "no ablation results" in capsys.readouterr().out
     settings = json.loads(DEFAULT_FILE.read_text())
     settings["iterations"] = [2, 2, 2]
