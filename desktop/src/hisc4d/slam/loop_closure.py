@@ -113,11 +113,12 @@ def yaw_deg(T: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(T[1, 0], T[0, 0])))
 
 
-def _icp(source, target, T: np.ndarray, p: LoopParams):
+def icp_coarse_to_fine(source, target, T: np.ndarray, stages_m: tuple, iterations: int):
+    """Point-to-plane ICP coarse to fine: one stage per max correspondence distance."""
     result = None
-    for dist in p.stages_m:
+    for dist in stages_m:
         result = reg.registration_icp(source, target, dist, T, reg.TransformationEstimationPointToPlane(),
-                                      reg.ICPConvergenceCriteria(max_iteration=p.iterations))
+                                      reg.ICPConvergenceCriteria(max_iteration=iterations))
         T = result.transformation
     return result, np.asarray(T)
 
@@ -136,7 +137,7 @@ def verify(candidate: LoopCandidate, clouds: list[RegistrationCloud], levels: np
     max_yaw = p.max_yaw_offset_deg + p.yaw_offset_per_m_deg * path_m
     best = None
     for start in (odometry, yaw_matrix(candidate.yaw_rad)):
-        result, T = _icp(source, target, start, p)
+        result, T = icp_coarse_to_fine(source, target, start, p.stages_m, p.iterations)
         off = invert(odometry) @ T
         near = np.linalg.norm(off[:3, 3]) <= max_offset and abs(yaw_deg(off)) <= max_yaw
         ok = result.fitness >= p.min_fitness and result.inlier_rmse <= p.max_rmse_m and near
@@ -169,12 +170,8 @@ def refine_loops(loops: list[Loop], points_of, levels: np.ndarray, p: LoopParams
         lo, hi = max(0, lp.match - p.neighbours), min(len(levels), lp.match + p.neighbours + 1)
         clouds = {k: cloud(k) for k in (lp.query, *range(lo, hi))}
         target = stacked_target([clouds.get(k) for k in range(len(levels))], levels, lp.match, p.neighbours)
-        T, result = lp.match_T_query, None
-        for dist in p.fine_stages_m:
-            result = reg.registration_icp(to_o3d(clouds[lp.query]), target, dist, T,
-                                          reg.TransformationEstimationPointToPlane(),
-                                          reg.ICPConvergenceCriteria(max_iteration=p.fine_iterations))
-            T = np.asarray(result.transformation)
+        result, T = icp_coarse_to_fine(to_o3d(clouds[lp.query]), target, lp.match_T_query, p.fine_stages_m,
+                                       p.fine_iterations)
         if result.fitness < p.fine_min_fitness:
             out.append(lp)
             continue

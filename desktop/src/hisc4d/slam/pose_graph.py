@@ -11,7 +11,7 @@ import open3d as o3d
 
 from hisc4d.slam.consistency import (FrontEndDrift, GateParams, HISC_ODOM_DRIFT, OdometryChain, consistent_loops,
                                      edge_covariance, loop_covariance)
-from hisc4d.slam.loop_closure import Loop, RegistrationCloud, to_o3d
+from hisc4d.slam.loop_closure import Loop, RegistrationCloud, icp_coarse_to_fine, to_o3d
 from hisc4d.slam.trajectory import Trajectory, interpolate_poses, invert
 
 reg = o3d.pipelines.registration
@@ -40,14 +40,9 @@ def odometry_edges(levels: np.ndarray, clouds: list[RegistrationCloud] | None = 
     for k in range(1, len(levels)):
         T, ok = invert(levels[k - 1]) @ levels[k], False
         if clouds is not None:
-            source, target = to_o3d(clouds[k]), _history(clouds, levels, k, history)
-            result, Tr = None, T
-            for dist in stages_m:
-                result = reg.registration_icp(source, target, dist, Tr, reg.TransformationEstimationPointToPlane(),
-                                              reg.ICPConvergenceCriteria(max_iteration=15))
-                Tr = result.transformation
+            result, Tr = icp_coarse_to_fine(to_o3d(clouds[k]), _history(clouds, levels, k, history), T, stages_m, 15)
             if result.fitness >= min_fitness:
-                T, ok = np.asarray(Tr), True
+                T, ok = Tr, True
         edges.append(OdometryEdge(k, k - 1, T, ok))
         if progress is not None:
             progress()
