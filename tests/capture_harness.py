@@ -33,6 +33,7 @@ from hisc4d.sim.cache import shared_test_capture
 BIN_DIR = Path(os.environ.get("HISC_BIN_DIR") or REPO_ROOT / "build" / "bin")
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 TOKEN = "test-pairing-token"
+TEST_MIN_FREE_BYTES = 64 << 20  # the recording floor of the tests' daemons (rig default: 2 GB)
 PERFORMERS = ("wearer", "second")
 
 
@@ -209,8 +210,10 @@ def write_rig(path: Path, output: Path, control_socket: Path, http_port: int, li
     ouster.update({"host": "127.0.0.1" if ouster_http else None, "metadata_file": str(metadata) if metadata else None,
                    "lidar_port": lidar_port, "imu_port": imu_port, "configure": True, "http_timeout_s": 0.5,
                    "http_retries": 3, "udp_dest": "auto"})
+    # The rig's 2 GB floor is sized for 20-minute captures; a test's are tens of MB, and a CI disk may have less free.
     capture.update({"ouster": ouster, "pnstudio": {**capture.get("pnstudio", {}), "port": pnstudio_port},
                     "bind_address": "127.0.0.1", "output_dir": str(output), "lcm_url": LCM_URL,
+                    "min_free_bytes": TEST_MIN_FREE_BYTES,
                     "control_socket": str(control_socket), "stream_timeout_s": 0.5,
                     "http": {**capture.get("http", {}), "bind": "127.0.0.1", "port": http_port,
                              "pairing_token": TOKEN},
@@ -290,6 +293,12 @@ class CaptureDaemon:
         code, body = self.http("GET", "/api/status")
         assert code == 200, body
         return body
+
+    def assert_recording(self) -> None:
+        """Still recording: a recording the daemon stopped by itself (a full disk) fails here with its reason, not
+        later as data missing from the log."""
+        status = self.status()
+        assert status["recording"], f"hisc-capture stopped recording: {status['stop_reason']}: {status['message']}"
 
     def stream(self, name: str) -> dict:
         found = [s for s in self.status()["streams"] if s["name"] == name]

@@ -52,6 +52,7 @@ def record(tmp_path, sim: SimCapture, *replay_args: str, expected: dict[str, lis
     try:
         sent = replay(daemon, *replay_args)
         wait_for_counts(daemon, {name: len(v) for name, v in expected.items()})
+        daemon.assert_recording()
     finally:
         assert daemon.stop() == 0, daemon.stderr
     [session] = daemon.sessions()

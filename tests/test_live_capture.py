@@ -30,6 +30,7 @@ def recorded(tmp_path_factory, sim):
     try:
         replay(d, "--log", str(sim.log), "--speed", "1", timeout_s=300)
         wait_until(lambda: d.status()["odometry"] is not None, 10, "a pose in the status")
+        d.assert_recording()
         status = d.status()
         with urllib.request.urlopen(f"http://127.0.0.1:{d.http_port}/api/map?since=0", timeout=5) as r:
             live_map = json.loads(r.read())
