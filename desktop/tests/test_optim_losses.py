@@ -129,6 +129,23 @@ def test_self_penetration_depth_behind_the_other_region():
     assert (verts.grad[:, 122] == 0).all()
 
 
+def test_self_penetration_counts_only_the_depth_beyond_the_suits_pose():
+    b = _plane_region()
+    verts = leaf(np.vstack([b, [[0.0, 0.0, -0.01], [0.05, 0.05, -0.005]]])[None].repeat(2, 0))
+    normals = torch.zeros_like(verts)
+    normals[..., 2] = 1.0
+    partners = self_terms.penetration_partners(verts, [(torch.tensor([121, 122]), torch.arange(121))])
+    suit = verts.detach().clone()
+    suit[:, 121, 2], suit[:, 122, 2] = -0.006, -0.02  # vertex 121 was 6 mm in, vertex 122 deeper than now
+    allowed = torch.relu(self_terms.penetration_depth(suit, normals, partners))
+    assert allowed.tolist() == pytest.approx([0.006, 0.02] * 2)
+    value = self_terms.self_penetration(verts, normals, partners, allowed)
+    assert value.item() == pytest.approx(0.004)  # the 4 mm vertex 121 sank further, in both frames, / k
+    value.backward()
+    assert (verts.grad[:, 121, 2] < 0).all()
+    assert (verts.grad[:, 122] == 0).all()
+
+
 def test_scene_field_on_a_floor(floor):
     x = torch.tensor([[0.13, -0.27, 0.0137], [0.5, 0.5, -0.031], [-0.9, 0.2, 0.8], [0.0, 0.0, -0.4]])
     assert torch.allclose(floor.signed_distance(x), x[:, 2], atol=1e-5)

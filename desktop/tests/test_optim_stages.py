@@ -107,9 +107,6 @@ def test_repeatable_for_a_seed(problem, body):
         assert np.array_equal(a[name].pose, b[name].pose) and np.array_equal(a[name].trans, b[name].trans)
 
 
-@pytest.mark.xfail(strict=True, reason="known (issue 8): on the current synthetic problem (the simulator's motion of "
-                   "13 Dec, L_coll near the scene only) the wearer's vertex error drops only 10 % in 60 frames "
-                   "(70 -> 63 mm), not the 20 % asked")
 def test_brings_both_people_nearer_the_truth(problem, body):
     frames = (100, 160)
     people, res = run(problem, body, frames=frames, window=60, iterations=(20, 20, 30), learning_rate=0.002)

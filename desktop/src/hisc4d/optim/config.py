@@ -39,6 +39,7 @@ class OptimConfig:
     scene_max_inside: float = 0.1     # frames whose initial body has more of its L_coll vertices behind the scene
                                       # surface take no L_cont, L_coll (both soles under a floor: about 4 %)
     penetration_voxel_m: float = 0.06  # the same per body region for L_pen
+    penetration_beyond_imu: bool = True  # L_pen counts only depth beyond the suit's own pose (self_penetration)
     foot_toe_stride: int = 12         # every n-th toe vertex joins the heel vertices in the foot sets
     field_voxel_m: float = 0.02
     field_block: int = 8

@@ -62,15 +62,27 @@ def penetration_partners(vertices: torch.Tensor, region_pairs: list[tuple[torch.
     return torch.cat(frames), torch.cat(inner), torch.cat(outer)
 
 
-def self_penetration(vertices: torch.Tensor, normals: torch.Tensor,
-                     partners: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
-    """L_pen = 1/k sum_{i=1}^{k} sum_{(A,B)} sum_{a in A} max(0, (b - a) . n_b),  b = argmin_{b in B} ||a - b||
-
-    A, B: vertex sets of two body regions in vertices (k, N, 3), n_b the outward normal at b (normals (k, N, 3),
-    made unit here: only at the b of a pair); the pairs (frame, a, b) from `penetration_partners`. a is inside region
-    B when it lies behind b's surface. The paper writes (a - b) . n_b, which penalises the same pairs with inward
-    normals."""
+def penetration_depth(vertices: torch.Tensor, normals: torch.Tensor,
+                      partners: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    """(b - a) . n_b of each pair (frame, a, b) of `penetration_partners`: positive where a lies behind b's surface.
+    vertices, normals (k, N, 3); the normals are made unit here, only at the b of a pair."""
     frame, a, b = partners
     n_b = torch.nn.functional.normalize(normals[frame, b], dim=-1)
-    depth = ((vertices[frame, b] - vertices[frame, a]) * n_b).sum(-1)
+    return ((vertices[frame, b] - vertices[frame, a]) * n_b).sum(-1)
+
+
+def self_penetration(vertices: torch.Tensor, normals: torch.Tensor,
+                     partners: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+                     allowed: torch.Tensor | None = None) -> torch.Tensor:
+    """L_pen = 1/k sum_{i=1}^{k} sum_{(A,B)} sum_{a in A} max(0, (b - a) . n_b - d0_ab),  b = argmin_{b in B} ||a - b||
+
+    A, B: vertex sets of two body regions in vertices (k, N, 3), n_b the outward normal at b (normals (k, N, 3));
+    the pairs (frame, a, b) from `penetration_partners`. a is inside region B when it lies behind b's surface. The
+    paper writes (a - b) . n_b, which penalises the same pairs with inward normals. d0_ab (`allowed`, one per pair,
+    default 0): the depth the same pair already has in the inertial suit's pose, max(0, .) of it. Linear blend
+    skinning sinks an arm hanging at the side into the torso by itself; with d0 = 0 the term pushes such arms out,
+    away from the pose the suit measured."""
+    depth = penetration_depth(vertices, normals, partners)
+    if allowed is not None:
+        depth = depth - allowed
     return torch.relu(depth).sum() / vertices.shape[0]

@@ -71,6 +71,7 @@ class WindowProblem:
         self.visible = None
         self.points_tree = None  # the human points' k-d tree, the same all window
         self.scene_frames = None  # (k,) frames that take L_cont and L_coll, set from the initial motion
+        self.imu_pen = None  # the L_pen vertices and normals in the suit's pose (penetration_beyond_imu)
 
     @staticmethod
     def _distinct(pairs):
@@ -150,6 +151,19 @@ class WindowProblem:
             self.cached = (local, skin_world(rest, self.contact_skin),
                            skin_world(rest, self.visible_skin) if self.visible is not None else None)
 
+    def _penetration_allowed(self) -> torch.Tensor | None:
+        """Each L_pen pair's depth in the suit's own pose (zero or more), when the config allows it."""
+        if not self.cfg.penetration_beyond_imu:
+            return None
+        if self.imu_pen is None:
+            with torch.no_grad():
+                d = self.data
+                # depths are rigid-invariant: the suit's joint rotations at the identity root
+                eye = torch.eye(3, dtype=d.trans.dtype, device=d.trans.device).expand(self.k, 3, 3)
+                world = self.kin.world_transforms(self.kin.local_pose(d.imu_body_pose), eye, torch.zeros_like(d.trans))
+                self.imu_pen = (skin_world(world, self.pen_skin), skin_world(world, self.pen_normals))
+        return torch.relu(self_terms.penetration_depth(*self.imu_pen, self.partners))
+
     def _assign(self, seen_world: torch.Tensor) -> None:
         d = self.data
         if self.points_tree is None:
@@ -197,7 +211,9 @@ class WindowProblem:
             pen = skin_world(world, self.pen_skin)
             if (iteration - 1) % cfg.reassign_every == 0:
                 self.partners = self_terms.penetration_partners(pen, self.pen_pairs)
-            out["pen"] = self_terms.self_penetration(pen, skin_world(world, self.pen_normals), self.partners)
+                self.pen_allowed = self._penetration_allowed()
+            out["pen"] = self_terms.self_penetration(pen, skin_world(world, self.pen_normals), self.partners,
+                                                     self.pen_allowed)
         if d.lidar_position is not None:
             head_rot = rot @ local.rotations[:, HEAD]
             out["l2h"] = physical.lidar_head(d.lidar_position, head_rot, joints[:, HEAD], d.lidar_to_head)
