@@ -173,3 +173,40 @@ def test_a_body_inside_the_scene_is_not_pushed_out(problem, body):
     cfg = load_config().with_changes(window=60, iterations=(20, 10, 0))
     r = optimize([person], scene, cfg, body=body, device="cpu", progress=False)["second"]
     assert np.abs(r.trans - person.trans).max() < 0.01
+
+
+def test_l_v2p_leaves_out_the_vertices_the_crop_could_not_keep(problem, body):
+    """The tracker drops returns within the static map's tolerance of the scene (the feet on the floor). L_v2p's
+    visible vertices there have no point of their own; paired with the lowest kept points they lifted the body (the
+    demo's second person 5-16 cm up in its seen frames). Left out (points_scene_margin_m), they do not: a body
+    that starts at the truth stays there."""
+    from scipy.spatial.transform import Rotation
+
+    from hisc4d.metrics.scene import visible_vertices
+    from hisc4d.track.frames import to_sensor
+    from hisc4d.track.second_person import posed
+
+    person = standing(problem, "second", 10)
+    on_floor, _ = posed(body, person.pose[:1], person.trans[:1], person.betas)
+    person = replace(person, trans=person.trans - [0.0, 0.0, on_floor[0][:, 2].min()])  # the floor is z = 0
+    true_trans = person.trans.copy()  # the body starts at the truth: any move is the term's bias
+    verts, joints = posed(body, person.pose[:1], true_trans[:1], person.betas)
+    floor_z = 0.0
+    viewer = np.eye(4)  # a helmet LiDAR 2 m away, tilted 45 degrees down at the person
+    viewer[:3, :3] = Rotation.from_euler("y", 45, degrees=True).as_matrix()
+    viewer[:3, 3] = joints[0, 0] + [-2.0, 0.0, 0.0]
+    viewer[2, 3] = floor_z + 1.7
+    beams = np.linspace(-22.5, 22.5, 128)
+    seen = verts[0][visible_vertices(to_sensor(viewer, verts[0]), beams, 1024)]
+    kept = seen[seen[:, 2] >= floor_z + 0.1]
+    assert len(seen) - len(kept) > 20  # the feet were in view
+    person = replace(person, points=[kept] * 10, viewer_T=np.repeat(viewer[None], 10, 0), viewer_beams_deg=beams)
+    cfg = load_config()
+    # L_v2p alone with L_trans: the feet's own terms would set the height too
+    cfg = cfg.with_changes(window=60, iterations=(40, 0, 0), weights={**cfg.weights, "cont": 0.0, "coll": 0.0})
+    lift = {}
+    for margin in (None, 0.1):
+        r = optimize([replace(person, points_scene_margin_m=margin)], problem.scene, cfg, body=body, device="cpu",
+                     progress=False)["second"]
+        lift[margin] = float(np.mean(r.trans[:, 2] - true_trans[:, 2]))
+    assert abs(lift[0.1]) < 5e-4 and lift[None] > 2e-3, lift  # 0.07 mm and 3.9 mm

@@ -243,6 +243,29 @@ def test_icp_recovers_the_shift_of_the_visible_side(body):
     assert np.linalg.norm(shift - true_shift) < 0.01, shift
 
 
+def test_icp_pairs_no_vertex_that_the_crop_could_not_keep(body):
+    """The crop drops the returns within the static map's tolerance of the floor: the feet. Paired with the lowest
+    kept points, the feet's vertices lift the body; left out, they do not."""
+    pose = np.zeros((1, 72))
+    pose[0, :3] = (Rotation.from_euler("z", 30, degrees=True) * Rotation.from_euler("x", 90, degrees=True)).as_rotvec()
+    verts, _ = posed(body, pose, np.array([[2.0, 0.5, 0.0]]), np.zeros(10))
+    verts = verts[0] - [0.0, 0.0, verts[0][:, 2].min()]  # standing on the floor z = 0
+    sensor = np.eye(4)  # on a helmet, tilted 45 degrees down: the feet in view
+    sensor[:3, :3], sensor[:3, 3] = Rotation.from_euler("y", 45, degrees=True).as_matrix(), [0.0, 0.0, 1.7]
+    from hisc4d.metrics.scene import visible_vertices
+    from hisc4d.track.frames import to_sensor
+
+    true_shift = np.array([0.08, -0.05, 0.0])
+    seen = verts[visible_vertices(to_sensor(sensor, verts), ALTITUDES, 1024)] + true_shift
+    assert (seen[:, 2] < 0.1).sum() > 20  # feet seen
+    above_floor = lambda p: p[:, 2] >= 0.1
+    points = seen[above_floor(seen)]
+    kept, _ = icp_translation(verts, sensor, points, ALTITUDES, 1024, IcpParams(), above_floor)
+    assert np.linalg.norm(kept - true_shift) < 0.01, kept
+    lifted, _ = icp_translation(verts, sensor, points, ALTITUDES, 1024, IcpParams())
+    assert lifted[2] > 0.01, lifted
+
+
 def test_yaw_refinement_turns_the_suit_path_onto_the_tracked_one(body):
     truth, _ = walk(200)
     n = len(truth)

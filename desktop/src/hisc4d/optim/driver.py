@@ -43,6 +43,7 @@ class PersonInput:
     points: list[np.ndarray] | None = None   # per frame (n_i, 3) world points on this person
     viewer_T: np.ndarray | None = None       # (T, 4, 4) the LiDAR that took `points`
     viewer_beams_deg: np.ndarray | None = None  # (R,) its beams' altitudes: the vertices it sees by HPR (else z-buffer)
+    points_scene_margin_m: float | None = None  # `points` hold no return this near the scene (the crop's static test)
 
     def check(self) -> None:
         t = len(self.pose)
@@ -109,7 +110,7 @@ def _fingerprint(person: PersonInput, config: OptimConfig, index: int) -> str:
     for a in (person.pose, person.trans, person.betas, person.viewer_beams_deg):
         if a is not None:
             h.update(np.ascontiguousarray(a, np.float64).tobytes())
-    h.update(f"{person.name}/{index}".encode())
+    h.update(f"{person.name}/{index}/{person.points_scene_margin_m}".encode())
     return h.hexdigest()[:20]
 
 
@@ -199,6 +200,7 @@ def _optimize_person(person: PersonInput, person_index: int, field: SceneField, 
             data.points, data.points_mask = _as(pts, device), torch.as_tensor(mask, device=device)
             data.viewer_T = person.viewer_T[start:end]
             data.viewer_beams_deg = person.viewer_beams_deg
+            data.points_scene_margin_m = person.points_scene_margin_m
         result = WindowProblem(kin, lv, field, config, data, rng).run()
         trans_out[start:end], rot_out[start:end], body_out[start:end] = result.trans, result.rotation, result.body_pose
         losses.append(result.losses)

@@ -40,6 +40,7 @@ def person_inputs(out_dir: Path, world_T_lidar: np.ndarray) -> tuple[list[Person
     people, initial, spans = [], {}, {}
     loc = json.loads((out_dir / "localize.json").read_text()) if (out_dir / "localize.json").is_file() else {}
     calib = json.loads((out_dir / "calib.json").read_text()) if (out_dir / "calib.json").is_file() else {}
+    track = json.loads((out_dir / "track.json").read_text()) if (out_dir / "track.json").is_file() else {}
     for role in ("wearer", "second"):
         path = out_dir / PERSONS_DIR / role / "baseline2.npz"
         if not path.is_file():
@@ -62,6 +63,8 @@ def person_inputs(out_dir: Path, world_T_lidar: np.ndarray) -> tuple[list[Person
                 p.viewer_T = pts.world_T_lidar[s]
                 if "beam_altitudes_deg" in calib:
                     p.viewer_beams_deg = np.asarray(calib["beam_altitudes_deg"], float)
+                if "static_tolerance_m" in track.get("config", {}):
+                    p.points_scene_margin_m = float(track["config"]["static_tolerance_m"])
         people.append(p)
     if not people:
         raise file_error(out_dir / PERSONS_DIR, "no baseline2.npz of either person (localisation and tracking)")

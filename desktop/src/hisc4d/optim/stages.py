@@ -38,6 +38,7 @@ class WindowInput:
     points_mask: torch.Tensor | None = None
     viewer_T: np.ndarray | None = None           # (k, 4, 4) the LiDAR that saw the points
     viewer_beams_deg: np.ndarray | None = None   # its beams' altitudes (calibration); None: the z-buffer of the config
+    points_scene_margin_m: float | None = None   # the points hold no return this near the scene (the tracker's crop)
 
 
 @dataclass
@@ -116,6 +117,8 @@ class WindowProblem:
             else:
                 per_frame = visible_at_lidar_resolution(verts, normals, d.viewer_T, cfg.lidar_columns,
                                                         cfg.lidar_rows, cfg.lidar_vfov_deg)
+            if d.points_scene_margin_m is not None:
+                per_frame = self._away_from_the_scene(per_frame, verts, d.points_scene_margin_m)
             idx, mask = pack(per_frame, cfg.max_points_per_frame, self.rng, width=None)
             self.visible = torch.as_tensor(idx, device=d.trans.device)
             self.visible_mask = torch.as_tensor(mask, device=d.trans.device)
@@ -150,6 +153,18 @@ class WindowProblem:
                                              .expand(k, 3, 3), torch.zeros_like(self.data.trans))
             self.cached = (local, skin_world(rest, self.contact_skin),
                            skin_world(rest, self.visible_skin) if self.visible is not None else None)
+
+    def _away_from_the_scene(self, per_frame: list[np.ndarray], verts: np.ndarray, margin: float) -> list[np.ndarray]:
+        """The visible vertices at least `margin` from the scene's surface: the crop of the person's points dropped
+        the returns nearer (the static map explains them: a foot on the floor), so such a vertex has no point of its
+        own, and L_v2p would pull it to the nearest kept one, higher up the leg, and lift the body."""
+        counts = [len(v) for v in per_frame]
+        if sum(counts) == 0:
+            return per_frame
+        frames = np.repeat(np.arange(len(per_frame)), counts)
+        at = torch.as_tensor(verts[frames, np.concatenate(per_frame)], device=self.data.trans.device)
+        away = (self.field.signed_distance(at) >= margin).cpu().numpy()
+        return [v[a] for v, a in zip(per_frame, np.split(away, np.cumsum(counts)[:-1]))]
 
     def _penetration_allowed(self) -> torch.Tensor | None:
         """Each L_pen pair's depth in the suit's own pose (zero or more), when the config allows it."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +69,15 @@ def world_T_trajectory(traj: Trajectory, world_T_lidar0: np.ndarray) -> np.ndarr
     return world_T_lidar0 @ np.linalg.inv(traj.poses[0])
 
 
+def kept_returns(static: StaticMap, wearer: WearerBody, frame: int, points: np.ndarray,
+                 sensor_position: np.ndarray) -> np.ndarray:
+    """Mask of the points (n, 3) in W of a frame that are neither the scene nor the wearer: the returns the person's
+    crop is taken from, and the body vertices that such a crop can hold."""
+    keep = static.dynamic(points, sensor_position)
+    keep[keep] = wearer.outside(frame, points[keep], sensor_position)
+    return keep
+
+
 def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_points: np.ndarray,
                         config: TrackConfig = TrackConfig(), body: BodyModel | None = None,
                         detector: Detector | None = None, progress: bool = True) -> Tracking:
@@ -112,8 +122,7 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     dynamic_pixels: list[np.ndarray] = [np.zeros(0, np.int64) for _ in range(n)]
     seen = np.zeros(n, bool)
     for f in tqdm(world_frames(capture, traj, w_T_traj, times), total=n, desc="track: frames", disable=not progress):
-        keep = static.dynamic(f.points, f.world_T_lidar[:3, 3])
-        keep[keep] = wearer.outside(f.index, f.points[keep], f.world_T_lidar[:3, 3])
+        keep = kept_returns(static, wearer, f.index, f.points, f.world_T_lidar[:3, 3])
         d = f.points[keep]
         dynamic[f.index], dynamic_pixels[f.index] = d.astype(np.float32), f.pixels[keep]
         world_T_lidar[f.index] = f.world_T_lidar
@@ -155,7 +164,8 @@ def track_second_person(capture: Capture, out_dir: Path, traj: Trajectory, map_p
     for i in tqdm(range(n), desc="track: ICP", disable=not progress):
         if len(crops[i]) < config.icp.min_points:
             continue
-        s, pairs = icp_translation(verts[i], world_T_lidar[i], crops[i], alt, cols, config.icp)
+        kept = partial(kept_returns, static, wearer, i, sensor_position=world_T_lidar[i][:3, 3])
+        s, pairs = icp_translation(verts[i], world_T_lidar[i], crops[i], alt, cols, config.icp, kept)
         if pairs >= config.icp.min_pairs:
             shifts[i], placed[i] = s, True
     t2 = t2 + shifts

@@ -3,6 +3,7 @@ visible vertices to its LiDAR points, with the yaw of R_WI refined as for the fi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,10 +52,14 @@ def refine_yaw(suit_poses: np.ndarray, suit_trans: np.ndarray, world_T_suit: np.
 
 
 def icp_translation(vertices_world: np.ndarray, world_T_lidar: np.ndarray, points_world: np.ndarray,
-                    beam_altitudes_deg: np.ndarray, columns: int, p: IcpParams) -> tuple[np.ndarray, int]:
+                    beam_altitudes_deg: np.ndarray, columns: int, p: IcpParams,
+                    kept: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, int]:
     """Translation-only ICP of the body's vertices visible from the LiDAR (hidden point removal, one a range-image
     pixel) onto the person's points: returns the shift (3,) and the pairs of the last iteration. Rotation is left
-    to the suit: a partial view of a body fixes its position far better than its turn."""
+    to the suit: a partial view of a body fixes its position far better than its turn. `kept`: mask of the world
+    points (n, 3) that the cropping would keep; a visible vertex it would drop (one within the static map's
+    tolerance of the floor: a foot) has no point to pair with, and pairing it with the nearest kept point, higher
+    up the leg, lifts the body."""
     local = to_sensor(world_T_lidar, vertices_world)
     vis = vertices_world[visible_vertices(local, beam_altitudes_deg, columns)]
     if len(vis) == 0:  # no vertex inside the beams' field of view
@@ -65,6 +70,8 @@ def icp_translation(vertices_world: np.ndarray, world_T_lidar: np.ndarray, point
     for _ in range(p.iterations):
         d, j = tree.query(vis + shift, distance_upper_bound=p.max_pair_m)
         ok = np.isfinite(d)
+        if kept is not None:
+            ok &= kept(vis + shift)
         pairs = int(ok.sum())
         if pairs < p.min_pairs:
             return shift, pairs
