@@ -30,6 +30,7 @@ class OptimConfig:
     p2m_threshold: float = 0.15       # squared distances above it count as this (m^2, as in the paper)
     p2m_from_stage: int = 3           # L_p2m enters once the body is near (paper: "in the later stages")
     reassign_every: int = 5           # iterations between nearest-neighbour searches of v2p and p2m
+    penetration_reassign_every: int = 10  # ... and of L_pen's vertex pairs (the body's own shape changes slowly)
     lidar_columns: int = 1024
     lidar_rows: int = 128
     lidar_vfov_deg: float = 45.0

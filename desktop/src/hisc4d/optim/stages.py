@@ -224,7 +224,7 @@ class WindowProblem:
             out["pose"] = smooth.pose_smoothness(body)
             out["prior"] = self_terms.pose_prior(body, d.imu_body_pose, iteration)
             pen = skin_world(world, self.pen_skin)
-            if (iteration - 1) % cfg.reassign_every == 0:
+            if (iteration - 1) % cfg.penetration_reassign_every == 0:
                 self.partners = self_terms.penetration_partners(pen, self.pen_pairs)
                 self.pen_allowed = self._penetration_allowed()
             out["pen"] = self_terms.self_penetration(pen, skin_world(world, self.pen_normals), self.partners,
