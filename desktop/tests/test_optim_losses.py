@@ -179,6 +179,14 @@ def test_scene_collision_pushes_a_vertex_out_of_the_floor(floor):
     assert (v.grad[0, 1] == 0).all()
 
 
+def test_scene_collision_ignores_penetrations_within_the_meshs_tolerance(floor):
+    v = leaf([[[0.1, 0.2, -0.03], [0.3, 0.1, -0.01]]])
+    value = scene.scene_collision(floor.signed_distance(v), tolerance=0.02)
+    assert value.item() == pytest.approx(0.01, abs=1e-5)  # only the 1 cm beyond the tolerance of the deeper one
+    value.backward()
+    assert v.grad[0, 0, 2] < 0 and (v.grad[0, 1] == 0).all()
+
+
 def test_scene_collision_of_the_vertices_near_the_scene_equals_the_whole_sum(floor):
     v = leaf([[[0.1, 0.2, -0.01], [0.3, 0.1, 0.5]], [[0.1, 0.2, -0.03], [0.3, 0.1, 0.6]]])
     whole = scene.scene_collision(floor.signed_distance(v))

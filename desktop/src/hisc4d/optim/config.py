@@ -37,6 +37,8 @@ class OptimConfig:
     max_points_per_frame: int = 1024
     collision_voxel_m: float = 0.05   # vertex subsample for L_coll (one vertex per voxel of the rest mesh)
     collision_margin_m: float = 0.25  # L_coll looks at vertices nearer the scene than this at a stage's start
+    collision_tolerance_m: float = 0.02  # L_coll ignores penetrations shallower than this: the scene mesh's accuracy
+                                         # (an OS1's range precision is 1-3 cm; scene_collision)
     scene_max_inside: float = 0.1     # frames whose initial body has more of its L_coll vertices behind the scene
                                       # surface take no L_cont, L_coll (both soles under a floor: about 4 %)
     penetration_voxel_m: float = 0.06  # the same per body region for L_pen

@@ -214,7 +214,7 @@ class WindowProblem:
             "trans": smooth.translation_smoothness(trans),
             "sld": self_terms.foot_sliding(left, right, self.stable),
             "cont": scene.foot_contact(feet_s[0], feet_s[1], self.stable),
-            "coll": scene.scene_collision(s[at:], frames=k),
+            "coll": scene.scene_collision(s[at:], frames=k, tolerance=cfg.collision_tolerance_m),
         }
         if stage >= 2:
             out["rot"] = smooth.rotation_smoothness(rot)
