@@ -65,9 +65,6 @@ def test_tracked_points_are_the_second_persons(refined, sim_gym20):
     assert tp / (tp + fp) > 0.9 and tp / (tp + fn) > 0.9, (tp, fp, fn)
 
 
-@pytest.mark.xfail(strict=True, reason="known (issue 8): on the 20 s gym the scene mesh has a hole along the walked "
-                   "floor; ours is worse than Baseline 2 on the wearer's GLE and the second's ACC and CD_v2p, and the "
-                   "second's Baseline 2 is worse than its Baseline 1 on MPJPE")
 def test_ours_beats_baseline2_where_the_paper_does(report):
     """Table 3: the paper's "ours" is better than Baseline 2 on CD_foot, FSE, ACC and GLE of the first person and
     CD_foot, FSE, ACC and CD_v2p of the second (averages over its sequences)."""
