@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <thread>
 
 #include "capture/clock.hpp"
@@ -32,6 +33,7 @@ TEST(Clock, DatagramsCarryTheKernelReceiveTimeOnBothClocks) {
   ASSERT_EQ(getsockname(s.fd, reinterpret_cast<sockaddr*>(&addr), &len), 0);
   EXPECT_GT(s.buffer_bytes, 0);
   const int out = socket(AF_INET, SOCK_DGRAM, 0);
+  const ClockOffset offset_before = sample_clock_offset();
   const int64_t mono_sent = mono_now_ns();
   for (uint8_t i = 0; i < 3; ++i) ASSERT_EQ(sendto(out, &i, 1, 0, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 1);
   // Read well after the arrival: the stamps must be the arrival's, not the read's.
@@ -39,7 +41,15 @@ TEST(Clock, DatagramsCarryTheKernelReceiveTimeOnBothClocks) {
   BatchReceiver r(8, 2048);
   ASSERT_EQ(r.receive(s), 3);
   const int64_t mono_read = mono_now_ns();
-  const int64_t clocks_apart = -sample_clock_offset().offset_ns;  // not two bare reads: a preemption between them
+  const ClockOffset offset_after = sample_clock_offset();
+  const int64_t clocks_apart = -offset_after.offset_ns;  // not two bare reads: a preemption between them
+  // The kernel stamps on the realtime clock; a step of it (NTP, the VM's host) moves every stamp taken before it.
+  const int64_t stepped = offset_after.offset_ns - offset_before.offset_ns;
+  if (std::abs(stepped) > 10'000'000) {
+    close(out);
+    close_udp_socket(s);
+    GTEST_SKIP() << "the realtime clock was stepped by " << stepped / 1'000'000 << " ms during the test";
+  }
   for (int i = 0; i < 3; ++i) {
     const auto& d = r.datagram(i);
     ASSERT_EQ(d.size, 1u);
